@@ -3,7 +3,8 @@
 This module resolves the ``[track]`` section into a validated track ParameterSet. A value given
 for a track key may be a number, a list (one value per pad / element), a path to a ``.csv``,
 ``.txt`` or ``.npy`` file of such values, or an expression in ``x`` and ``y`` (m), e.g.
-``where((x > 30) & (x < 35), 2e7, 4e7)``, evaluated with NumPy.
+``where((x > 30) & (x < 35), 2e7, 4e7)``, checked and evaluated by ``vtcd.expression``
+(never by ``eval``).
 """
 
 from __future__ import annotations
@@ -15,15 +16,13 @@ from typing import Any
 import numpy as np
 
 from vtcd.errors import ParameterError
+from vtcd.expression import expression
 from vtcd.params import ParameterSet, load_set, parse_assignment, schema
 
 DEFAULT_TRACK = "seed-paper-slab-track"
 DEFAULT_VEHICLE = "seed-paper-vehicle"
 SECTIONS = ("vehicle", "track", "line", "run", "irregularity", "random", "record")
 
-_EXPR_NAMES = {name: getattr(np, name) for name in (
-    "where", "sin", "cos", "exp", "log", "sqrt", "abs", "minimum", "maximum", "clip", "pi",
-    "floor", "mod", "tanh", "isclose")}
 
 
 def read_toml(path: str | Path) -> dict[str, Any]:
@@ -150,23 +149,3 @@ def _read_values(key: str, path: Path) -> np.ndarray:
         raise ParameterError(f"{key}: cannot read numbers from {path} ({exc}); expected one "
                              "value per line (per pad or element), or two columns per side")
     return np.asarray(arr, dtype=float)
-
-
-def expression(key: str, text: str):
-    """A function f(x, y) from an expression such as ``where(x < 30, 2e7, 4e7)``."""
-    try:
-        code = compile(text, f"<{key}>", "eval")
-    except SyntaxError:
-        raise ParameterError(
-            f"{key} = {text!r} is neither a number, a file (.csv/.txt/.npy) nor an expression "
-            "in x, y such as where((x > 30) & (x < 35), 2e7, 4e7)") from None
-    bad = [n for n in code.co_names if n not in _EXPR_NAMES and n not in ("x", "y")]
-    if bad:
-        raise ParameterError(f"{key} = {text!r} uses unknown name(s) {', '.join(bad)}; "
-                             f"use x, y and {', '.join(sorted(_EXPR_NAMES))}")
-
-    def field(x, y):
-        return eval(code, {"__builtins__": {}}, {**_EXPR_NAMES, "x": x, "y": y})
-
-    field.__name__ = text
-    return field

@@ -118,6 +118,8 @@ class FieldResolver:
 def _call(key, func, x, y):
     try:
         out = func(x, y)
+    except ParameterError:  # already names the key and the fault
+        raise
     except Exception as exc:  # a user function failing is an input error
         raise ParameterError(f"{key}: the function of position failed ({exc}); it must accept "
                              f"arrays x, y in m and return numbers in SI") from None
