@@ -10,13 +10,13 @@ from __future__ import annotations
 import argparse
 import time
 
-from vtcd.runconfig import build, draw_fields, merged_config
+from vtcd.pipeline import build
 
 
 def measure(length: float, n_samples: int, backend: str = "numba") -> dict:
-    prep = build(merged_config(None, [f"line.length={length}", f'run.backend="{backend}"']))
+    prep = build(None, [f"line.length={length}", f'run.backend="{backend}"'])
     sim = prep.simulation
-    fields = draw_fields(prep, list(range(n_samples)))
+    fields = prep.random_fields(list(range(n_samples)))
     small = {k: v[:, :] for k, v in fields.items()}
     sim.run(small, n_samples=n_samples) if backend == "numba" and length <= 0 else None
     t0 = time.perf_counter()
@@ -34,8 +34,8 @@ def main():
     ap.add_argument("--length", type=float, default=1000.0, help="recorded length (m)")
     ap.add_argument("--batch", type=int, default=16)
     args = ap.parse_args()
-    warm = build(merged_config(None, ["line.length=2"]))
-    warm.simulation.run(draw_fields(warm, [0]), n_samples=1)  # compile / load the kernel
+    warm = build(None, ["line.length=2"])
+    warm.simulation.run(warm.random_fields([0]), n_samples=1)  # compile / load the kernel
     for n in (1, args.batch):
         r = measure(args.length, n)
         t = r["timing"]

@@ -12,7 +12,7 @@ import argparse
 
 import numpy as np
 
-from vtcd.runconfig import build, draw_fields, merged_config
+from vtcd.pipeline import build
 
 
 def metrics(ds):
@@ -29,16 +29,15 @@ def main():
     args = ap.parse_args()
     base = [f"line.length={args.length}"]
     n_ref = max(args.windows)
-    ref_prep = build(merged_config(None, base + ['line.window="full"',
-                                                 f"line.window_slabs={n_ref}"]))
-    fields = draw_fields(ref_prep, [0])
+    ref_prep = build(None, base + ['line.window="full"', f"line.window_slabs={n_ref}"])
+    fields = ref_prep.random_fields([0])
     ref = metrics(ref_prep.simulation.run(fields))
     print(f"reference: full line ({ref_prep.simulation.system.n_t} track DOF), "
           f"{args.length:g} m recorded")
     print(f"{'window':>8} {'length m':>9} {'P rms %':>8} {'P max %':>8} {'z rms %':>8} "
           f"{'z max %':>8}   (largest deviation over the 8 wheels from the full line)")
     for nw in args.windows:
-        prep = build(merged_config(None, base + [f"line.window_slabs={nw}"]))
+        prep = build(None, base + [f"line.window_slabs={nw}"])
         sim = prep.simulation
         # the same track in the user's coordinates: shift the pads and the irregularity by
         # the difference in lead-in (the vehicle starts half a window from the line start)

@@ -20,7 +20,7 @@ The machinery is generic over a :class:`Runner`, the per-batch simulate function
   batch as one set of columns of the compiled kernel; :class:`StaticRunner` is a real, cheap
   one: the static response of the slab track under wheel loads, per sample with its own
   random track. ``vtcd run`` draws its fields as sample 0 of the ensemble of its
-  configuration (:func:`vtcd.runconfig.draw_fields`).
+  configuration (:meth:`vtcd.pipeline.BuiltRun.random_fields`).
 * :func:`run_ensemble` creates the store up front with the full ``sample`` dimension (the drawn
   fields, ``run_status`` = -1 "not run", the configuration text, the seed), runs the batches
   in this process (``workers=1``), in local worker processes (spawned, BLAS / OpenMP / numba
@@ -60,7 +60,7 @@ import xarray as xr
 
 from vtcd import __version__
 from vtcd.errors import VtcdError
-from vtcd.fields import RandomField, field_from_spec, sample_rngs
+from vtcd.fields import RandomField, draw_by_sample, field_from_spec
 
 __all__ = [
     "STATUS_NOT_RUN", "STATUS_OK", "STATUS_NONFINITE", "STATUS_SAMPLE_ERROR",
@@ -157,35 +157,33 @@ class EnsembleSpec:
         ``--set`` overrides `assignments` applied; ``random.pad.stiffness_z.cv=0.3`` sets a
         table entry). `seed` defaults to the configuration's ``run.seed``, else 1.
         """
-        from vtcd.config import track_parameters
         from vtcd.params import schema
 
         config = apply_config_assignments(config, assignments)
-        tables = config.get("random", {})
-        if not isinstance(tables, Mapping) or not tables:
+        tables = {t.key: t.spec() for t in config.random}
+        if not tables:
             raise VtcdError('the configuration has no [random."group.key"] table: an ensemble '
                             'needs at least one random track key, e.g. [random."pad.stiffness_z"]'
                             ' with distribution = "normal" and cv = 0.2 (or --set '
                             'random.pad.stiffness_z.cv=0.2)')
-        params = track_parameters(config, list(assignments))
+        params = config.track_parameters()
         specs = schema("track")
         keys = []
         for key, table in tables.items():
             keys.append(_random_key(key, table, params, specs))
         if seed is None:
-            seed = config.get("run", {}).get("seed", 1)
-        text = config_text if config_text is not None else json.dumps(
-            {k: _plain(v) for k, v in config.items() if k != "_dir"}, default=str)
+            seed = config.run.seed
+        text = config_text if config_text is not None else config.to_toml()
         return cls(tuple(keys), n_samples, seed, batch_size, text)
 
     @classmethod
     def from_toml(cls, path: str | Path | None, n_samples: int, seed: int | None = None,
                   batch_size: int = 8, assignments: Sequence[str] = ()) -> EnsembleSpec:
         """:meth:`from_config` on a TOML run-configuration file (its text is kept)."""
-        from vtcd.config import read_config
+        from vtcd.config import RunConfig
 
         text = Path(path).read_text() if path is not None and Path(path).exists() else ""
-        return cls.from_config(read_config(path), n_samples, seed, batch_size, assignments,
+        return cls.from_config(RunConfig.load(path), n_samples, seed, batch_size, assignments,
                                text)
 
     def key(self, name: str) -> RandomKey:
@@ -231,31 +229,12 @@ def _random_key(key, table, params, specs) -> RandomKey:
     return rk
 
 
-def apply_config_assignments(config: Mapping | None, assignments: Sequence[str]) -> dict:
-    """A copy of `config` with the non-track ``--set`` items applied (``run.seed=3``,
-    ``random.pad.stiffness_z.cv=0.3``); track keys are left to ``track_parameters``."""
-    from vtcd.config import split_assignments
-    from vtcd.params import schema
+def apply_config_assignments(config, assignments: Sequence[str]):
+    """The :class:`vtcd.config.RunConfig` of `config` (a RunConfig, a mapping as TOML reads
+    it, a path or None) with the ``--set`` items applied."""
+    from vtcd.config import as_config
 
-    config = copy.deepcopy(dict(config or {}))
-    _, other = split_assignments(list(assignments), schema("track"))
-    for dotted, value in other.items():
-        section, _, rest = dotted.partition(".")
-        if section == "track":
-            continue
-        if section == "random":
-            key, _, entry = rest.rpartition(".")
-            if not key or not entry:
-                raise VtcdError(f"--set {dotted}={value!r}: write random.GROUP.KEY.ENTRY=VALUE, "
-                                "e.g. random.pad.stiffness_z.cv=0.3")
-            config.setdefault("random", {}).setdefault(key, {})[entry] = value
-            continue
-        node = config.setdefault(section, {})
-        parts = rest.split(".")
-        for p in parts[:-1]:
-            node = node.setdefault(p, {})
-        node[parts[-1]] = value
-    return config
+    return as_config(config, assignments)
 
 
 # --------------------------------------------------------------------------------------------
@@ -292,12 +271,7 @@ def draw_fields(spec: EnsembleSpec, n_points, spacing, sample_indices) -> dict[s
     for k in spec.keys:
         _check_count(f"n_points of {k.key}", npts[k.key], "the number of points of its field")
     fields = {k.key: k.field(float(step[k.key])) for k in spec.keys}
-    out = {k.key: np.empty((idx.size, int(npts[k.key]))) for k in spec.keys}
-    for j, i in enumerate(idx):
-        rng = sample_rngs(spec.seed, [int(i)])
-        for k in spec.keys:
-            out[k.key][j] = fields[k.key].sample(int(npts[k.key]), rng=rng, n_samples=1)[0]
-    return out
+    return draw_by_sample(fields, {k.key: int(npts[k.key]) for k in spec.keys}, spec.seed, idx)
 
 
 def _per_key(value, spec: EnsembleSpec, what: str) -> dict:
@@ -430,11 +404,10 @@ class StaticRunner:
 
     def _build(self) -> dict:
         if self._model is None:
-            from vtcd.config import track_parameters
             from vtcd.track import TrackMesh, n_slabs_for_length
             from vtcd.track.layout import TrackLayout
 
-            params = track_parameters(self.config, list(self.assignments))
+            params = self.config.track_parameters()
             mesh = TrackMesh(rail_elements_per_bay=self.rail_elements_per_bay)
             n_slabs = n_slabs_for_length(params, self.length)
             layout = TrackLayout(params, n_slabs, mesh)
@@ -523,11 +496,12 @@ class StaticRunner:
 class DynamicRunner:
     """The coupled time-domain run (:class:`vtcd.simulation.Simulation`) of every sample.
 
-    The run configuration is the one of ``vtcd run`` (DESIGN section 6): `config_path` is a TOML
-    file or None for the defaults (the paper's case), `assignments` the ``--set`` items, merged
-    by :func:`vtcd.runconfig.merged_config`. The simulation is built once per process, when
-    first needed (a worker builds its own: the runner pickles as its configuration only), and
-    each batch runs through ``Simulation.run`` as one set of columns of the compiled kernel.
+    The run configuration is the one of ``vtcd run``: `config_path` is a TOML file, a
+    :class:`vtcd.config.RunConfig` or None for the defaults (the paper's case), `assignments`
+    the ``--set`` items. The model is built once per process, when first needed, by
+    :func:`vtcd.pipeline.build` (a worker builds its own: the runner pickles as its
+    configuration only), and each batch runs through ``Simulation.run`` as one set of columns
+    of the compiled kernel.
 
     The random keys are pad and CAM keys (``pad.stiffness_z/y``, ``pad.damping_z/y``,
     ``cam.stiffness_z/y``, ``cam.damping_z/y``), one value per pad station of the whole line,
@@ -543,22 +517,15 @@ class DynamicRunner:
     kind = "dynamic"
 
     def __init__(self, config_path=None, assignments: Sequence[str] = ()):
-        from vtcd.runconfig import merged_config
+        from vtcd.config import RunConfig, as_config
 
         self.assignments = tuple(str(a) for a in assignments)
         if isinstance(config_path, Mapping):
-            if "_track_assignments" not in config_path:
-                raise VtcdError("the dynamic runner takes the path of a run configuration "
-                                "(or None for the defaults), or a configuration merged by "
-                                "vtcd.runconfig.merged_config; got a plain mapping")
-            if self.assignments:
-                raise VtcdError("a merged configuration already holds its --set items: give "
-                                "assignments to vtcd.runconfig.merged_config instead")
-            self.config = copy.deepcopy(dict(config_path))
-            self.config_path = None
-        else:
-            self.config_path = None if config_path is None else str(config_path)
-            self.config = merged_config(config_path, list(self.assignments))
+            raise VtcdError("the dynamic runner takes the path of a run configuration, a "
+                            "vtcd.config.RunConfig or None for the defaults; got a plain mapping")
+        self.config_path = (None if config_path is None or isinstance(config_path, RunConfig)
+                            else str(config_path))
+        self.config = as_config(config_path, self.assignments)
         self._prep = None
         self._template = None
         self._prepared()  # validate here, in the calling process
@@ -568,16 +535,10 @@ class DynamicRunner:
                   base_dir: str | Path = ".") -> DynamicRunner:
         """The runner of a configuration given as TOML text (e.g. a store's ``config_text``);
         relative file names in it are taken from `base_dir`."""
-        import tempfile
+        from vtcd.config import RunConfig
 
-        from vtcd.runconfig import merged_config
-
-        with tempfile.TemporaryDirectory() as tmp:
-            p = Path(tmp) / "run.toml"
-            p.write_text(text)
-            cfg = merged_config(p, list(assignments))
-        cfg["_dir"] = str(base_dir)
-        return cls(cfg)
+        return cls(RunConfig.from_text(text, base_dir, list(assignments),
+                                       origin="stored configuration"))
 
     def __getstate__(self):  # the simulation is rebuilt in each worker
         state = dict(self.__dict__)
@@ -587,9 +548,9 @@ class DynamicRunner:
 
     def _prepared(self):
         if self._prep is None:
-            from vtcd.runconfig import build
+            from vtcd.pipeline import build
 
-            self._prep = build(copy.deepcopy(self.config))
+            self._prep = build(self.config)
         return self._prep
 
     @property
@@ -600,22 +561,17 @@ class DynamicRunner:
     def spec(self, n_samples: int, seed: int | None = None, batch_size: int = 8,
              config_text: str | None = None) -> EnsembleSpec:
         """The ensemble of this configuration's random keys, drawn as
-        :func:`vtcd.runconfig.draw_fields` draws them for ``vtcd run``.
+        :meth:`vtcd.pipeline.BuiltRun.random_fields` draws them for ``vtcd run``.
 
         `seed` defaults to ``run.seed``, which also seeds the irregularity; to change both,
         give ``run.seed=S`` in the runner's assignments (as ``vtcd ensemble --seed S`` does)."""
-        from vtcd.runconfig import config_text as effective_text
-
         cfg = self.config
         return EnsembleSpec.from_config(
-            cfg, n_samples, cfg.get("run", {}).get("seed", 1) if seed is None else seed,
-            batch_size, cfg.get("_track_assignments", ()),
-            config_text=effective_text(cfg) if config_text is None else config_text)
+            cfg, n_samples, cfg.run.seed if seed is None else seed, batch_size,
+            config_text=cfg.to_toml() if config_text is None else config_text)
 
     def describe(self) -> dict:
-        from vtcd.runconfig import config_text
-
-        return {"kind": self.kind, "config": config_text(self.config)}
+        return {"kind": self.kind, "config": self.config.to_toml()}
 
     def field_points(self, key: str) -> FieldPoints:
         from vtcd.track.window import GROUP_KEYS
@@ -636,15 +592,13 @@ class DynamicRunner:
         return self._template
 
     def _make_template(self) -> xr.Dataset:
-        from vtcd.runconfig import config_text
-
         prep = self._prepared()
         sim = prep.simulation
         short = copy.copy(sim)  # the same model, recording from the first step, for one record
         short.n_run_in, short.n_steps = 0, max(1, int(sim.settings.record_every))
         ds = self._user(short.run(None, n_samples=1).isel(sample=0, drop=True))
         times = np.asarray(sim.record_times(), dtype=float)
-        skip = {"run_status"} | {k.replace(".", "_") for k in self.config.get("random", {})}
+        skip = {"run_status"} | {t.key.replace(".", "_") for t in self.config.random}
         data = {}
         for name, var in ds.data_vars.items():
             if name in skip or "sample" in var.dims:
@@ -657,14 +611,12 @@ class DynamicRunner:
                                                                    "long_name": "time"})
         attrs = {k: v for k, v in ds.attrs.items() if k not in ("wall_time_s", "seed")}
         attrs.update(title="vehicle-slab-track coupled simulation, per random-track sample",
-                     config=config_text(self.config))
+                     config=self.config.to_toml())
         return xr.Dataset(data, coords=coords, attrs=attrs)
 
     def _user(self, ds: xr.Dataset) -> xr.Dataset:
         """A run's Dataset in the user's line coordinates (as ``vtcd run`` writes it)."""
-        from vtcd.runconfig import finish
-
-        return finish(ds, self._prepared(), "", 0.0)
+        return self._prepared().finish(ds)
 
     def __call__(self, sample_indices, fields: Mapping[str, np.ndarray]) -> xr.Dataset:
         idx = _indices(sample_indices)

@@ -43,7 +43,7 @@ _EIG_RTOL = 1e-9  # circulant eigenvalues above -_EIG_RTOL * max are rounding, c
 __all__ = [
     "Marginal", "marginals", "make_marginal", "marginal_from_scipy", "quantile_z", "cv_limit",
     "Independent", "Triangular", "PaperLinear", "CustomCorrelation", "Nataf", "RandomField",
-    "sample_rngs", "sample_cross_correlated", "field_from_spec",
+    "sample_rngs", "sample_cross_correlated", "field_from_spec", "draw_by_sample",
     "acceptance_rejection_paper", "inverse_cdf_sample", "tabulated_cdf", "tabulated_ppf",
     "paper_algorithm_density",
 ]
@@ -537,6 +537,22 @@ def sample_rngs(seed, indices: Iterable[int]) -> list[np.random.Generator]:
         raise VtcdError(f"seed must be an int or a numpy SeedSequence, got {type(seed).__name__}")
     return [np.random.default_rng(np.random.SeedSequence(entropy, spawn_key=key + (int(i),)))
             for i in indices]
+
+
+def draw_by_sample(fields: Mapping[str, RandomField], n_points: Mapping[str, int], seed,
+                   sample_indices: Iterable[int]) -> dict[str, np.ndarray]:
+    """The fields of the given samples: ``{key: array (len(sample_indices), n_points[key])}``.
+
+    Sample i draws only from its own generator ``sample_rngs(seed, [i])``, key after key in
+    the mapping's order, so its values do not depend on which other samples are drawn with
+    it (the batching, the worker, an interruption and resume)."""
+    idx = [int(i) for i in sample_indices]
+    out = {k: np.empty((len(idx), int(n_points[k]))) for k in fields}
+    for j, i in enumerate(idx):
+        rng = sample_rngs(seed, [i])
+        for key, fld in fields.items():
+            out[key][j] = fld.sample(int(n_points[key]), rng=rng, n_samples=1)[0]
+    return out
 
 
 def _resolve_rngs(rng, n_samples: int, start: int) -> list[np.random.Generator]:

@@ -57,7 +57,8 @@ COMPONENTS = ("vertical", "alignment", "cross_level", "gauge")
 SIDES = ("left", "right")
 RAIL_COLUMNS = ("z_left", "z_right", "y_left", "y_right")
 QUANTITIES = COMPONENTS + RAIL_COLUMNS
-#: A measured value above this (m) in a file declared in metres is taken for millimetres.
+#: A measured value above this (m) is refused: in a file declared in metres it is taken for
+#: millimetres, in one declared in millimetres for a spike.
 MM_SUSPECT_LIMIT = 0.05
 DEFAULT_DX = 0.1  # m
 DEFAULT_WAVELENGTH_MIN = 1.0  # m  (DESIGN.md section 6)
@@ -685,6 +686,16 @@ def read_csv(path, units: str | None = None, dx: float | None = None) -> Irregul
                     f"{path}, line {no}, column {name!r}: {cols[name][big[0]]:g} exceeds "
                     f"{MM_SUSPECT_LIMIT:g} m in magnitude; the file looks like millimetres: add "
                     "a '# units: mm' line or read it with units='mm' (--units mm)")
+    else:
+        for name in header:
+            big = np.flatnonzero(np.abs(cols[name]) * scale > MM_SUSPECT_LIMIT) \
+                if name != "x" else ()
+            if len(big):
+                no = rows[big[0]][0]
+                raise VtcdError(
+                    f"{path}, line {no}, column {name!r}: {cols[name][big[0]]:g} mm exceeds "
+                    f"{MM_SUSPECT_LIMIT * 1e3:g} mm in magnitude, more than any track "
+                    "irregularity; fix the value (a spike or a unit slip)")
     x = cols.pop("x")
     vals = {name: v * scale for name, v in cols.items()}
     comps = _components_from_columns(path, vals, [no for no, _ in rows])
@@ -764,41 +775,32 @@ def _components_from_columns(path, vals: dict, line_numbers) -> dict[str, np.nda
 
 
 # --------------------------------------------------------------------------------------------
-# Run configuration ([irregularity] section, DESIGN.md section 6)
+# Run configuration ([irregularity] section, vtcd.config.sections.IrregularityConfig)
 # --------------------------------------------------------------------------------------------
 
-_CONFIG_KEYS = {"spectrum", "file", "units", "wavelength_min", "wavelength_max", "dx", "seed"}
 
+def from_config(section, length: float, seed: int = 1, base_dir=None) -> Irregularity:
+    """The irregularity of a run from its ``[irregularity]`` section (an
+    :class:`~vtcd.config.sections.IrregularityConfig`, or its TOML table).
 
-def from_config(section: Mapping | None, length: float, seed: int = 1,
-                dx: float = DEFAULT_DX, base_dir=None) -> Irregularity:
-    """The irregularity of a run from its ``[irregularity]`` section.
-
-    Keys: ``spectrum`` ("tbt3352", "german-low", "german-high" or "none"; default "tbt3352")
-    or ``file`` (a measured CSV, relative to ``base_dir``; with optional ``units``),
-    ``wavelength_min``/``wavelength_max`` (m, default 1/120), ``dx`` (m) and ``seed`` (default:
-    the run's seed). A measured file must cover ``length``.
+    A spectrum ("none" for a smooth track) is synthesised over `length` m from x = 0 with the
+    section's ``seed`` (default: `seed`); a measured ``file`` (relative to `base_dir`) is read
+    as it is and must span `length` m.
     """
-    sec = dict(section or {})
-    unknown = sorted(set(sec) - _CONFIG_KEYS)
-    if unknown:
-        raise VtcdError(f"[irregularity] key {unknown[0]!r} is not known; use "
-                        f"{', '.join(sorted(_CONFIG_KEYS))}")
-    dx = float(sec.get("dx", dx))
-    if "file" in sec:
-        if "spectrum" in sec:
-            raise VtcdError("[irregularity]: give either spectrum or file, not both")
-        p = Path(sec["file"])
+    from vtcd.config.sections import IrregularityConfig
+
+    sec = section if isinstance(section, IrregularityConfig) else \
+        IrregularityConfig.from_table(section or {})
+    if sec.file is not None:
+        p = Path(sec.file)
         if base_dir is not None and not p.is_absolute():
             p = Path(base_dir) / p
-        irr = read_csv(p, units=sec.get("units"))
+        irr = read_csv(p, units=sec.units)
         if irr.length < length - 1e-9:
             raise VtcdError(f"{p}: the profile covers {irr.length:g} m, the line needs "
                             f"{length:g} m")
         return irr
-    name = str(sec.get("spectrum", "tbt3352")).strip().lower()
-    if name == "none":
-        return Irregularity.none(length, dx)
-    return synthesize(name, length, dx, float(sec.get("wavelength_min", DEFAULT_WAVELENGTH_MIN)),
-                      float(sec.get("wavelength_max", DEFAULT_WAVELENGTH_MAX)),
-                      int(sec.get("seed", seed)))
+    if sec.smooth:
+        return Irregularity.none(length, sec.dx)
+    return synthesize(sec.spectrum, length, sec.dx, sec.wavelength_min, sec.wavelength_max,
+                      sec.seed if sec.seed is not None else int(seed))

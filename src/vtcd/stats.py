@@ -271,7 +271,7 @@ def _pick_variable(data, variable):
 
 
 def _select(da, select: Mapping):
-    """Label selection (``wheelset=0``); positional for a dimension without coordinates."""
+    """Label selection (``wheelset=1``); positional for a dimension without coordinates."""
     for dim, value in dict(select).items():
         if dim not in da.dims:
             raise VtcdError(f"cannot select {dim}={value!r}: {da.name!r} has dimensions "

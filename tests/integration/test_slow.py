@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from vtcd.runconfig import build, draw_fields, merged_config
+from vtcd.pipeline import build
 
 
 @pytest.mark.slow
@@ -12,8 +12,8 @@ def test_cyclic_window_equals_full_line_over_300_m():
     memory, on wheel-rail force RMS and peak and rail displacement peak (within 0.1 %)."""
     res = {}
     for window in ("cyclic", "full"):
-        prep = build(merged_config(None, ["line.length=300", f'line.window="{window}"']))
-        ds = prep.simulation.run(draw_fields(prep, [0]))
+        prep = build(None, ["line.length=300", f'line.window="{window}"'])
+        ds = prep.simulation.run(prep.random_fields([0]))
         res[window] = (ds["wheel_rail_force_z"].values[0], ds["rail_displacement_z"].values[0])
     (pc, zc), (pf, zf) = res["cyclic"], res["full"]
     rms = lambda p: np.sqrt(((p - p.mean(0)) ** 2).mean(0))  # noqa: E731

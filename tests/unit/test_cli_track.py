@@ -38,7 +38,7 @@ def test_track_static_json_and_netcdf(capsys, tmp_path):
 def test_track_static_variants_with_set(capsys, tmp_path):
     def w(*extra):
         code, out, err = run(capsys, "track", "static", "--json", "-o", str(tmp_path / "v.nc"),
-                             *extra)
+                             "--overwrite", *extra)
         assert code == 0, err
         return json.loads(out)["rail_displacement_z"]
 

@@ -144,7 +144,8 @@ def test_store_holds_inputs_outputs_status_and_describes_itself(reference):
     assert ds["rail_displacement_z"].attrs["units"] == "m"
     a = ds.attrs
     assert a["seed"] == SEED and a["n_samples"] == N and a["vtcd_version"]
-    assert json.loads(a["config_text"]) == CFG
+    from vtcd.config import RunConfig, as_config
+    assert RunConfig.from_text(a["config_text"]) == as_config(CFG)  # the effective TOML
     assert [k["key"] for k in json.loads(a["random_keys"])] == list(CFG["random"])
     assert json.loads(a["runner"]) == json.loads(json.dumps(runner.describe()))
     assert E.store_info(reference)["n_ok"] == N
@@ -321,10 +322,11 @@ def test_failures_are_recorded_per_sample_and_per_batch(tmp_path):
 
 
 @pytest.mark.parametrize("cfg, match", [
-    ({}, "no \\[random"),
+    ({"random": {}}, "no \\[random"),
     ({"random": {"pad.stifness_z": {"cv": 0.2}}}, "did you mean pad.stiffness_z"),
     ({"random": {"pad.spacing": {"cv": 0.2}}}, "cannot vary along the line"),
-    ({"random": {"pad.stiffness_z": {"cv": 0.2, "corelation_length": 1.0}}}, "unknown entry"),
+    ({"random": {"pad.stiffness_z": {"cv": 0.2, "corelation_length": 1.0}}},
+     "no key 'corelation_length'"),
     ({"random": {"pad.stiffness_z": {"cv": 0.9}}}, "cv=0.9 must satisfy"),
     ({"random": {"pad.stiffness_z": {"distribution": "weibul"}}}, "scipy.stats"),
 ])

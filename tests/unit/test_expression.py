@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 
 from vtcd.config import track_parameters
 from vtcd.errors import ParameterError
-from vtcd.expression import expression
+from vtcd.config.expression import expression
 
 X = np.linspace(0.0, 60.0, 13)
 Y = np.zeros_like(X)

@@ -331,7 +331,7 @@ def test_from_config_section(tmp_path):
     np.testing.assert_array_equal(c.gauge, a.gauge)
     with pytest.raises(VtcdError, match="covers 100 m"):
         ir.from_config({"file": str(p)}, 500.0)
-    with pytest.raises(VtcdError, match="key 'lenght' is not known"):
+    with pytest.raises(VtcdError, match="has no key 'lenght'"):
         ir.from_config({"lenght": 3}, 10.0)
 
 

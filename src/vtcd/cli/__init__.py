@@ -2,13 +2,16 @@
 
 Each command group lives in its own module ``vtcd.cli.<name>`` exposing ``group`` (a click
 group or command); groups are imported only when used, so ``vtcd --help`` stays fast.
-Errors are printed as one line; ``--traceback`` shows the full stack.
+Input errors (:class:`vtcd.errors.VtcdError`) and file-system errors (``OSError``) are printed
+as one line, ``--traceback`` shows their stack; any other exception is a bug and keeps its
+traceback.
 """
 
 from __future__ import annotations
 
 import importlib
 import sys
+import warnings
 
 import click
 
@@ -59,6 +62,16 @@ def main(argv=None):
     """Entry point: run the CLI, turning expected errors into one-line messages."""
     args = list(sys.argv[1:] if argv is None else argv)
     show_trace = "--traceback" in args
+    with warnings.catch_warnings():
+        warnings.showwarning = _show_warning
+        return _main(args, show_trace)
+
+
+def _show_warning(message, category, filename, lineno, file=None, line=None):
+    click.echo(f"warning: {_one_line(message)}", err=True)
+
+
+def _main(args: list[str], show_trace: bool) -> int:
     try:
         cli.main(args=args, prog_name="vtcd", standalone_mode=False)
     except click.exceptions.Abort:
@@ -69,7 +82,7 @@ def main(argv=None):
         return exc.exit_code
     except click.exceptions.Exit as exc:
         return exc.exit_code
-    except (VtcdError, FileNotFoundError, OSError, ValueError, KeyError) as exc:
+    except (VtcdError, OSError) as exc:  # user errors; anything else is a bug: its trace
         if show_trace:
             raise
         click.echo(f"error: {_one_line(exc)}", err=True)

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from vtcd.cli.common import write_netcdf
+from vtcd.cli.common import write_dataset
 from vtcd.params import load_set
 from vtcd.track import SlabTrack, n_slabs_for_length
 from vtcd.track import analyses as an
@@ -27,23 +27,17 @@ def group(out: Path, length: float):
 
 
 def coupled_run(out: Path, length: float):
-    import time
-
     from rich.console import Console
 
     from vtcd.indices import summary_rich_table, summary_table
+    from vtcd.pipeline import build
     from vtcd.plotting.runs import standard_figures
-    from vtcd.runconfig import build, config_text, draw_fields, finish, merged_config
 
-    cfg = merged_config(None, [f"line.length={length}"])
-    prep = build(cfg)
-    t0 = time.perf_counter()
-    ds = prep.simulation.run(draw_fields(prep, [0]), n_samples=1, progress=True)
-    wall = time.perf_counter() - t0
-    ds = finish(ds.isel(sample=0, drop=True), prep, config_text(cfg), wall)
-    write_netcdf(ds, out / "run.nc")
+    ds = build(None, [f"line.length={length}"]).run(progress=True)
+    write_dataset(ds, out / "run.nc")
     Console().print(summary_rich_table(summary_table(ds), title="coupled run (paper's case)"))
-    click.echo(f"coupled run: {length:g} m at 300 km/h in {wall:.1f} s -> {out / 'run.nc'}")
+    click.echo(f"coupled run: {length:g} m at 300 km/h in {ds.attrs['wall_time_s']:.1f} s -> "
+               f"{out / 'run.nc'}")
     standard_figures(ds, out)
 
 
@@ -55,7 +49,7 @@ def track_analyses(out: Path):
     x = float(track.layout.pad_x[track.layout.n_pads // 2])
     wheel = 70e3  # about the static wheel load of the paper's vehicle (Table 1)
     static = an.static_response(track, [an.WheelLoad(x, 0, wheel), an.WheelLoad(x, 1, wheel)])
-    write_netcdf(static, out / "track-static.nc")
+    write_dataset(static, out / "track-static.nc")
     plot_static(static, out / "track-static.png")
     s = an.static_summary(static)
     click.echo(f"static: {wheel / 1e3:.0f} kN per wheel at x = {x:.2f} m -> rail "
@@ -64,7 +58,7 @@ def track_analyses(out: Path):
                f"{s['support_reaction_z'] / 1e3:.1f} kN")
     for name, xr_ in (("on-pad", x), ("mid-span", x + track.layout.spacing / 2)):
         rec = an.receptance(track, xr_, 0, an.frequency_grid(10.0, 3000.0, 150))
-        write_netcdf(rec, out / f"track-receptance-{name}.nc")
+        write_dataset(rec, out / f"track-receptance-{name}.nc")
         plot_receptance(rec, out / f"track-receptance-{name}.png")
         f, mag = rec["frequency"].values, rec["magnitude"].values
         low, high = f < 500, f >= 500
@@ -75,7 +69,7 @@ def track_analyses(out: Path):
                    f"{mag[i]:.3e} m/N at {f[i]:.0f} Hz{pp}")
     section = SlabTrack(params, 2)
     modes = an.natural_modes(section, 12)
-    write_netcdf(modes, out / "track-modes.nc")
+    write_dataset(modes, out / "track-modes.nc")
     plot_modes(modes, out / "track-modes.png")
     click.echo("modes of a 13 m section: " + ", ".join(
         f"{v:.1f}" for v in modes["frequency_hz"].values) + " Hz")

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import click
 
-from vtcd.cli.common import echo_json, json_option, plot_option, plot_path
+from vtcd.cli.common import echo_json, json_option, overwrite_option, plot_option, plot_path
 
 
 def _summary(irr, spec=None, lmin=None, lmax=None) -> dict:
@@ -63,14 +63,18 @@ def group():
               default=Path("irregularity.csv"), show_default=True, help="CSV file (m).")
 @plot_option("irregularity.png")
 @json_option
-def synth(spectrum, length, dx, wavelength_min, wavelength_max, seed, output, plot, as_json):
+@overwrite_option
+def synth(spectrum, length, dx, wavelength_min, wavelength_max, seed, output, plot, as_json,
+          overwrite):
     """Synthesise vertical, alignment, cross-level and gauge irregularities and write a CSV."""
+    from vtcd.config import check_output, write_atomic
     from vtcd.irregularity import get_spectrum, synthesize
 
+    check_output(output, (".csv",), overwrite)
+    png = plot_path(plot, output, overwrite)
     spec = get_spectrum(spectrum)
     irr = synthesize(spec, length, dx, wavelength_min, wavelength_max, seed)
-    irr.to_csv(output)
-    png = plot_path(plot, output)
+    write_atomic(output, irr.to_csv)
     if png:
         from vtcd.plotting.irregularity import plot_irregularity
 
@@ -101,13 +105,14 @@ def synth(spectrum, length, dx, wavelength_min, wavelength_max, seed, output, pl
 @click.option("--wavelength-max", type=float, default=120.0, show_default=True)
 @plot_option("<file>.png")
 @json_option
-def check(file, units, dx, spectrum, wavelength_min, wavelength_max, plot, as_json):
+@overwrite_option
+def check(file, units, dx, spectrum, wavelength_min, wavelength_max, plot, as_json, overwrite):
     """Validate a measured irregularity CSV and summarise it (RMS, spacing)."""
     from vtcd.irregularity import get_spectrum, read_csv
 
+    png = plot_path(plot, file, overwrite)
     irr = read_csv(file, units=units, dx=dx)
     spec = get_spectrum(spectrum) if spectrum else None
-    png = plot_path(plot, file)
     if png:
         from vtcd.plotting.irregularity import plot_irregularity
 

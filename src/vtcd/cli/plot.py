@@ -14,7 +14,7 @@ def _parse_select(items) -> dict[str, str]:
     for item in items:
         key, sep, raw = item.partition("=")
         if not sep or not key.strip() or not raw.strip():
-            raise VtcdError(f"--select {item!r}: write DIM=VALUE, e.g. --select wheelset=0")
+            raise VtcdError(f"--select {item!r}: write DIM=VALUE, e.g. --select wheelset=1")
         out[key.strip()] = raw.strip()
     return out
 
@@ -35,7 +35,8 @@ def _default_output(result: Path, psd: bool) -> Path:
                    "1024).")
 @click.option("-o", "--output", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="PNG to write (default: next to RESULT, RESULT.png or RESULT_psd.png).")
-def group(result, variables, psd, selects, nperseg, output):
+@click.option("--overwrite", is_flag=True, help="Replace an existing figure.")
+def group(result, variables, psd, selects, nperseg, output, overwrite):
     """Plot VARIABLE(s) of the netCDF file RESULT against time, one panel per variable.
 
     All non-time dimensions are drawn as separate lines labelled from their coordinates;
@@ -47,8 +48,10 @@ def group(result, variables, psd, selects, nperseg, output):
 
     if not result.is_file():
         raise VtcdError(f"file not found: {result}")
+    from vtcd.config import check_output
+
     select = _parse_select(selects)
-    out = output or _default_output(result, psd)
+    out = check_output(output or _default_output(result, psd), (".png",), overwrite, "figure")
     try:
         ds = xr.open_dataset(result)
     except Exception as exc:  # netCDF4 / h5 errors are not all OSError

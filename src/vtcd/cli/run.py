@@ -2,44 +2,47 @@
 
 from __future__ import annotations
 
-import time
 from pathlib import Path
 
 import click
 
-from vtcd.cli.common import config_argument, set_option, write_netcdf
+from vtcd.cli.common import (DATASET_SUFFIXES, config_argument, dataset_output,
+                             overwrite_option, set_option, write_dataset)
+
+RUN_FIGURES = ("run-time-histories.png", "run-pads-and-psd.png")
 
 
 @click.command("run")
 @config_argument
 @click.option("-o", "--output", type=click.Path(path_type=Path), default=Path("vtcd-run.nc"),
-              show_default=True, help="netCDF result.")
+              show_default=True, help="Result: netCDF (.nc) or Zarr (.zarr).")
 @set_option
 @click.option("--plot", "plot_dir", type=click.Path(file_okay=False, path_type=Path),
               default=None, help="Write the standard figures into this folder.")
+@overwrite_option
 @click.option("--quiet", is_flag=True, help="No progress bar and no summary table.")
-def group(config, output, assignments, plot_dir, quiet):
+def group(config, output, assignments, plot_dir, overwrite, quiet):
     """Run the coupled simulation (default: the paper's case, 300 km/h over 500 m of slab
     track with TB/T 3352 irregularities and rail-pad stiffness normal with CV 0.2)."""
-    from vtcd.runconfig import build, config_text, draw_fields, finish, merged_config
+    from vtcd.config import check_output
+    from vtcd.pipeline import build
 
-    cfg = merged_config(config, list(assignments))
-    prep = build(cfg)
-    sim = prep.simulation
-    fields = draw_fields(prep, [0])
-    t0 = time.perf_counter()
-    ds = sim.run(fields or None, n_samples=1, progress=not quiet)
-    wall = time.perf_counter() - t0
-    ds = finish(ds.isel(sample=0, drop=True), prep, config_text(cfg), wall)
-    write_netcdf(ds, output)
+    dataset_output(output, overwrite, DATASET_SUFFIXES)
+    if plot_dir is not None:
+        for name in RUN_FIGURES:
+            check_output(plot_dir / name, (".png",), overwrite, "figure")
+    built = build(config, list(assignments))
+    ds = built.run(progress=not quiet)
+    write_dataset(ds, output)
     if not quiet:
         from rich.console import Console
 
         from vtcd.indices import summary_rich_table, summary_table
 
         Console().print(summary_rich_table(summary_table(ds), title=f"vtcd run: {output}"))
-    click.echo(f"simulated {sim.settings.run_in + sim.settings.length:g} m at "
-               f"{sim.settings.speed * 3.6:.0f} km/h in {wall:.1f} s; wrote {output}")
+    s = built.simulation.settings
+    click.echo(f"simulated {s.run_in + s.length:g} m at {s.speed * 3.6:.0f} km/h in "
+               f"{ds.attrs['wall_time_s']:.1f} s; wrote {output}")
     if plot_dir is not None:
         from vtcd.plotting.runs import standard_figures
 

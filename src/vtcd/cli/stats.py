@@ -15,7 +15,7 @@ def _parse_select(items) -> dict:
     for item in items:
         key, sep, raw = item.partition("=")
         if not sep or not key or not raw:
-            raise click.BadParameter(f"{item!r}: write DIM=VALUE, e.g. wheelset=0",
+            raise click.BadParameter(f"{item!r}: write DIM=VALUE, e.g. wheelset=1",
                                      param_hint="--select")
         for cast in (int, float):
             try:
@@ -43,7 +43,7 @@ def _labels(stores, labels) -> list[str]:
 @click.option("--var", "variables", multiple=True, required=True,
               help="Response variable (repeat for several).")
 @click.option("--select", "selects", multiple=True, metavar="DIM=VALUE",
-              help="Select along a dimension first, e.g. --select wheelset=0 --select side=0.")
+              help="Select along a dimension first, e.g. --select wheelset=1 --select side=left.")
 @click.option("--label", "labels", multiple=True, help="Legend label per store (default: name).")
 @click.option("--estimator", type=click.Choice(["resubstitution", "integral"]),
               default="resubstitution", show_default=True, help="Entropy estimator (eq. 20).")

@@ -9,9 +9,9 @@ import numpy as np
 from rich.console import Console
 from rich.table import Table
 
-from vtcd.cli.common import (
-    config_argument, echo_json, json_option, plot_option, plot_path, set_option, write_netcdf)
-from vtcd.config import read_config, track_parameters
+from vtcd.cli.common import (config_argument, dataset_output, echo_json, json_option,
+                             overwrite_option, plot_option, plot_path, set_option, write_dataset)
+from vtcd.config import track_parameters
 from vtcd.errors import ModelError
 from vtcd.track import SIDES, SlabTrack, TrackMesh, n_slabs_for_length
 from vtcd.track import analyses as an
@@ -25,9 +25,9 @@ mesh_option = click.option("--rail-elements-per-bay", type=int, default=2, show_
 
 
 def build_track(config, assignments, length, epb) -> SlabTrack:
-    params = track_parameters(read_config(config), list(assignments))
-    if not length > 0:
-        raise ModelError(f"--length = {length:g} m; give a positive length")
+    if not 0 < length <= 10_000:
+        raise ModelError(f"--length = {length:g} m; give a positive length up to 10000 m")
+    params = track_parameters(config, list(assignments))
     return SlabTrack(params, n_slabs_for_length(params, length),
                      TrackMesh(rail_elements_per_bay=epb))
 
@@ -60,14 +60,16 @@ def group():
 @click.option("-o", "--output", type=click.Path(path_type=Path),
               default=Path("track-static.nc"), show_default=True, help="netCDF result.")
 @plot_option("track-static.png")
+@overwrite_option
 def static(config, load, at, rail, length, rail_elements_per_bay, assignments, as_json, output,
-           plot):
+           plot, overwrite):
     """Static response of the track to a vertical wheel load (or a wheel pair)."""
+    dataset_output(output, overwrite)
+    png = plot_path(plot, output, overwrite)
     track = build_track(config, assignments, length, rail_elements_per_bay)
     x = default_position(track, at)
     ds = an.static_response(track, [an.WheelLoad(x, s, load) for s in RAILS[rail]])
-    write_netcdf(ds, output)
-    png = plot_path(plot, output)
+    write_dataset(ds, output)
     if png:
         from vtcd.plotting.track import plot_static
 
@@ -106,15 +108,17 @@ def static(config, load, at, rail, length, rail_elements_per_bay, assignments, a
 @click.option("-o", "--output", type=click.Path(path_type=Path),
               default=Path("track-receptance.nc"), show_default=True)
 @plot_option("track-receptance.png")
+@overwrite_option
 def receptance(config, at, rail, fmin, fmax, n_freq, direction, mass, length,
-               rail_elements_per_bay, assignments, as_json, output, plot):
+               rail_elements_per_bay, assignments, as_json, output, plot, overwrite):
     """Rail point receptance (m/N) over frequency."""
+    dataset_output(output, overwrite)
+    png = plot_path(plot, output, overwrite)
     track = build_track(config, assignments, length, rail_elements_per_bay)
     x = default_position(track, at)
     ds = an.receptance(track, x, SIDES.index(rail), an.frequency_grid(fmin, fmax, n_freq),
                        mass=mass, direction=direction)
-    write_netcdf(ds, output)
-    png = plot_path(plot, output)
+    write_dataset(ds, output)
     if png:
         from vtcd.plotting.track import plot_receptance
 
@@ -147,13 +151,15 @@ def receptance(config, at, rail, fmin, fmax, n_freq, direction, mass, length,
 @click.option("-o", "--output", type=click.Path(path_type=Path),
               default=Path("track-modes.nc"), show_default=True)
 @plot_option("track-modes.png")
+@overwrite_option
 def modes(config, n_modes, fmin, mass, length, rail_elements_per_bay, assignments, as_json,
-          output, plot):
+          output, plot, overwrite):
     """Natural frequencies and rail mode shapes of a track section."""
+    dataset_output(output, overwrite)
+    png = plot_path(plot, output, overwrite)
     track = build_track(config, assignments, length, rail_elements_per_bay)
     ds = an.natural_modes(track, n_modes, mass=mass, fmin=fmin)
-    write_netcdf(ds, output)
-    png = plot_path(plot, output)
+    write_dataset(ds, output)
     if png:
         from vtcd.plotting.track import plot_modes
 

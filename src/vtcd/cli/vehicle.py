@@ -11,13 +11,14 @@ DEFAULT_SET = "seed-paper-vehicle"
 
 def load_vehicle_params(config: str | None, assignments: tuple[str, ...] = ()):
     """A vehicle ParameterSet from a set name, a vehicle TOML, or a run config's [vehicle]."""
-    from vtcd.config import read_config, vehicle_parameters
+    from vtcd.config import RunConfig, vehicle_parameters
 
     if config is None or not str(config).endswith(".toml"):
-        cfg = {"vehicle": {"set": config or DEFAULT_SET}}
+        cfg = RunConfig.from_mapping({"vehicle": {"set": config or DEFAULT_SET}})
     else:
-        cfg = read_config(config)
-    return vehicle_parameters(cfg, assignments)
+        cfg = RunConfig.load(config)
+    return vehicle_parameters(cfg, [a if a.strip().startswith("vehicle.") else f"vehicle.{a}"
+                                    for a in assignments])
 
 
 _config = click.argument("config", required=False)

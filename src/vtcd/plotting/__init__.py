@@ -16,12 +16,13 @@ def pyplot():
 
 
 def save_figure(fig, path, dpi: int = 120, layout: bool = True) -> Path:
-    """Write a figure as PNG (creating the folder; ``layout``: tight layout first) and close
-    it; returns the path."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
+    """Write a figure as PNG (creating the folder; ``layout``: tight layout first; through a
+    temporary file renamed into place) and close it; returns the path."""
+    from vtcd.config.files import write_atomic
+
     if layout:
         fig.tight_layout()
-    fig.savefig(path, dpi=dpi)
-    pyplot().close(fig)
-    return path
+    try:
+        return write_atomic(path, lambda tmp: fig.savefig(tmp, dpi=dpi, format="png"))
+    finally:
+        pyplot().close(fig)

@@ -1,7 +1,7 @@
 """Time histories and Welch PSDs of simulation results (matplotlib imported lazily, Agg).
 
 One row per variable; every combination of the variable's non-time dimensions is a line,
-labelled from the coordinates (``wheelset=0, side=left``). Axis labels come from the
+labelled from the coordinates (``wheelset=1, side=left``). Axis labels come from the
 variable's ``long_name`` and ``units`` attributes.
 """
 
