@@ -320,6 +320,15 @@ def test_units_conflict_and_missing_file(tmp_path):
         ir.read_csv(tmp_path / "nope.csv")
 
 
+def test_millimetre_file_refuses_a_spike(tmp_path):
+    p = tmp_path / "mm.csv"
+    p.write_text("# units: mm\nx,vertical\n0,0.5\n1,1e6\n2,0.3\n")
+    with pytest.raises(VtcdError, match="line 4, column 'vertical': 1e\\+06 mm exceeds 50 mm"):
+        ir.read_csv(p)
+    p.write_text("# units: mm\nx,vertical\n0,0.5\n1,12.0\n2,0.3\n")
+    assert ir.read_csv(p).vertical[1] == pytest.approx(0.012)
+
+
 def test_from_config_section(tmp_path):
     irr = ir.from_config({"spectrum": "none"}, 20.0)
     assert np.all(irr.vertical == 0) and irr.length == pytest.approx(20.0)

@@ -1,0 +1,125 @@
+"""Output files: no silent overwrite, a checked path before any computing, writes that an
+interruption cannot half-finish; and the command line's split between input errors (one
+line) and bugs (their traceback)."""
+
+import numpy as np
+import pytest
+import xarray as xr
+
+from vtcd import pipeline
+from vtcd.cli import main
+from vtcd.config import write_atomic
+
+
+def run(capsys, *args):
+    code = main(list(args))
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+@pytest.fixture
+def no_compute(monkeypatch):
+    """Fail the test if a command starts building the coupled model."""
+    def refuse(*a, **k):
+        raise AssertionError("the command computed before checking its output path")
+    monkeypatch.setattr(pipeline, "BuiltRun", refuse)
+
+
+COMMANDS = {
+    "run": ["run", "--quiet"],
+    "track static": ["track", "static", "--json"],
+    "irregularity synth": ["irregularity", "synth", "--length", "20", "--json"],
+}
+
+
+@pytest.mark.parametrize("name", COMMANDS)
+def test_existing_output_is_kept_without_overwrite(capsys, tmp_path, no_compute, name):
+    out = tmp_path / ("x.csv" if "irregularity" in name else "x.nc")
+    out.write_text("previous result")
+    code, _, err = run(capsys, *COMMANDS[name], "-o", str(out))
+    assert code == 2 and "exists; pass --overwrite" in err and err.count("\n") == 1
+    assert out.read_text() == "previous result"
+
+
+@pytest.mark.parametrize("name", ["track static", "irregularity synth"])
+def test_overwrite_replaces(capsys, tmp_path, name):
+    out = tmp_path / ("x.csv" if "irregularity" in name else "x.nc")
+    out.write_text("previous result")
+    code, _, err = run(capsys, *COMMANDS[name], "-o", str(out), "--overwrite")
+    assert code == 0, err
+    assert out.read_bytes() != b"previous result"
+    assert [p.name for p in tmp_path.iterdir()] == ["x" + out.suffix]  # no temporary left
+
+
+@pytest.mark.parametrize("output, match", [
+    ("x.txt", "use a name ending in .nc or .zarr"),
+    ("folder.nc", "is a folder"),
+])
+def test_run_checks_its_output_path_first(capsys, tmp_path, no_compute, output, match):
+    (tmp_path / "folder.nc").mkdir()
+    code, _, err = run(capsys, "run", "--quiet", "-o", str(tmp_path / output))
+    assert code == 2 and match in err and err.count("\n") == 1
+
+
+def test_figure_paths_are_checked_first(capsys, tmp_path, no_compute):
+    (tmp_path / "figs").mkdir()
+    (tmp_path / "figs" / "run-time-histories.png").write_bytes(b"old")
+    code, _, err = run(capsys, "run", "--quiet", "-o", str(tmp_path / "r.nc"), "--plot",
+                       str(tmp_path / "figs"))
+    assert code == 2 and "run-time-histories.png' exists" in err
+    code, _, err = run(capsys, "irregularity", "synth", "-o", str(tmp_path / "i.csv"),
+                       "--plot", str(tmp_path / "i.jpg"))
+    assert code == 2 and "ending in .png" in err and not (tmp_path / "i.csv").exists()
+
+
+def test_plot_keeps_an_existing_figure(capsys, tmp_path):
+    nc = tmp_path / "s.nc"
+    t = np.arange(0, 1, 0.01)
+    xr.Dataset({"rail_displacement_z": ("time", np.sin(t), {"units": "m"})},
+               coords={"time": t}).to_netcdf(nc)
+    png = tmp_path / "fig.png"
+    png.write_bytes(b"old")
+    code, _, err = run(capsys, "plot", str(nc), "rail_displacement_z", "-o", str(png))
+    assert code == 2 and "exists; pass --overwrite" in err and png.read_bytes() == b"old"
+    code, _, err = run(capsys, "plot", str(nc), "rail_displacement_z", "-o", str(png),
+                       "--overwrite")
+    assert code == 0, err
+    assert png.read_bytes()[:4] == b"\x89PNG"
+
+
+def test_an_interrupted_write_keeps_the_previous_file(tmp_path):
+    target = tmp_path / "r.nc"
+    target.write_text("previous result")
+
+    def half_then_killed(tmp):
+        tmp.write_text("half a new fi")
+        raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        write_atomic(target, half_then_killed)
+    assert target.read_text() == "previous result"
+    assert [p.name for p in tmp_path.iterdir()] == ["r.nc"]
+
+
+def test_run_writes_zarr_for_a_zarr_name(capsys, tmp_path):
+    out = tmp_path / "r.zarr"
+    code, _, err = run(capsys, "run", "--quiet", "-o", str(out), "--set", "line.length=2",
+                       "--set", "line.run_in=1", "--set", "random=none",
+                       "--set", "irregularity.spectrum=none")
+    assert code == 0, err
+    ds = xr.open_zarr(out)
+    assert "wheel_rail_force_z" in ds and "[contact]" in ds.attrs["config"]
+
+
+def test_bugs_keep_their_traceback(monkeypatch, tmp_path):
+    def bug(*a, **k):
+        raise KeyError("an internal slip")
+    monkeypatch.setattr(pipeline, "BuiltRun", bug)
+    with pytest.raises(KeyError, match="internal slip"):
+        main(["run", "--quiet", "-o", str(tmp_path / "r.nc")])
+
+
+def test_unwritable_folder_is_one_line(capsys, tmp_path):
+    (tmp_path / "notes").write_text("a file, not a folder")
+    code, _, err = run(capsys, "track", "static", "-o", str(tmp_path / "notes" / "s.nc"))
+    assert code == 2 and "cannot write into" in err and err.count("\n") == 1
