@@ -24,10 +24,9 @@ from vtcd.contact.profiles import (
 )
 from vtcd.errors import VtcdError
 
-PROFILES = Path(__file__).resolve().parents[3].parent / "shared" / "profiles"
+PROFILES = Path(__file__).resolve().parents[2] / "data" / "profiles"
 MBENCH_WHEEL = PROFILES / "MBench_S1002_v3.prw"
 MBENCH_RAIL = PROFILES / "MBench_UIC60_v3.prr"
-needs_mbench = pytest.mark.skipif(not MBENCH_WHEEL.exists(), reason="MBench files not found")
 
 
 # -- built-in profiles -------------------------------------------------------------------------
@@ -96,7 +95,6 @@ def test_builtin_names():
 # -- against the Manchester-benchmark files ----------------------------------------------------
 
 
-@needs_mbench
 def test_builtin_s1002_matches_mbench_file():
     mb, w = read_simpack(MBENCH_WHEEL), s1002()
     yy = np.linspace(-0.060, 0.060, 4001)  # flange and tread
@@ -105,7 +103,6 @@ def test_builtin_s1002_matches_mbench_file():
     assert np.max(np.abs(mb(yy) - w(yy))) < 2e-5  # measured 10.5 um
 
 
-@needs_mbench
 def test_builtin_60e1_matches_mbench_file():
     """Aligned as the contact geometry places rails: gauge point and top."""
     mb, r = read_simpack(MBENCH_RAIL), rail_60e1(1 / 40)
@@ -120,7 +117,6 @@ def test_builtin_60e1_matches_mbench_file():
 # -- SIMPACK and text files --------------------------------------------------------------------
 
 
-@needs_mbench
 def test_read_mbench_files():
     w, r = read_simpack(MBENCH_WHEEL), read_simpack(MBENCH_RAIL)
     assert (w.kind, r.kind) == ("wheel", "rail")
