@@ -61,6 +61,7 @@ QUANTITIES = COMPONENTS + RAIL_COLUMNS
 #: millimetres, in one declared in millimetres for a spike.
 MM_SUSPECT_LIMIT = 0.05
 DEFAULT_DX = 0.1  # m
+MAX_POINTS = 20_000_000  # grid points of one profile (memory: 4 components and the FFT)
 DEFAULT_WAVELENGTH_MIN = 1.0  # m  (DESIGN.md section 6)
 DEFAULT_WAVELENGTH_MAX = 120.0  # m
 
@@ -434,6 +435,16 @@ class Irregularity:
         z, y = self.rails()
         return self.x0, self.dx, np.ascontiguousarray(np.vstack([z, y]), dtype=np.float64)
 
+    def on_rails(self, shift: float = 0.0):
+        """The per-rail form the coupled equations read (:class:`vtcd.system.RailIrregularity`,
+        rows left and right rail), with x moved by `shift` m (user line coordinates ->
+        the simulation's internal ones)."""
+        from vtcd.system import RailIrregularity
+
+        z, y = self.rails()
+        return RailIrregularity(self.x0 + float(shift), self.dx, np.ascontiguousarray(z),
+                                np.ascontiguousarray(y))
+
     def rms(self) -> dict[str, float]:
         """Root-mean-square value (m) of each component over the line (mean not removed)."""
         return {c: float(np.sqrt(np.mean(getattr(self, c) ** 2))) for c in COMPONENTS}
@@ -468,6 +479,9 @@ def _grid(length: float, dx: float, x0: float = 0.0) -> np.ndarray:
         raise VtcdError(f"irregularity spacing dx = {dx:g} m; give 0 < dx <= length "
                         f"({length:g} m)")
     n = int(math.ceil(length / dx - 1e-9)) + 1
+    if n > MAX_POINTS:
+        raise VtcdError(f"a {length:g} m line at dx = {dx:g} m needs {n:.3g} points; at most "
+                        f"{MAX_POINTS:.0e}: use a shorter line or a coarser dx")
     return float(x0) + dx * np.arange(n)
 
 

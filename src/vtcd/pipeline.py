@@ -82,7 +82,6 @@ class BuiltRun:
     def _irregularity(self, total: float, half_vehicle: float):
         """The rail irregularity in internal line coordinates (None: a smooth track)."""
         from vtcd.irregularity import from_config, read_csv
-        from vtcd.system import Irregularity as RailIrregularity
 
         cfg, sec = self.config, self.config.irregularity
         if sec.smooth:
@@ -92,9 +91,7 @@ class BuiltRun:
         else:  # a measured file in user coordinates
             raw, shift = read_csv(cfg.path(sec.file), units=sec.units), self.x_offset
             _check_coverage(raw, cfg, half_vehicle)
-        z, y = raw.rails()
-        return RailIrregularity(raw.x0 + shift, raw.dx, np.ascontiguousarray(z),
-                                np.ascontiguousarray(y))
+        return raw.on_rails(shift)
 
     # ------------------------------------------------------------------ fields and runs
     def random_fields(self, sample_indices: Iterable[int]) -> dict[str, np.ndarray]:

@@ -23,7 +23,7 @@ from vtcd.contact.wheelrail import WheelRailTables
 from vtcd.errors import ModelError
 from vtcd.integrators import Zhai, check_dt, stable_dt
 from vtcd.params import ParameterSet
-from vtcd.system import O, OUT, CoupledSystem, Irregularity
+from vtcd.system import O, OUT, CoupledSystem, RailIrregularity
 from vtcd.track import SlabTrack, TrackLayout
 from vtcd.track.fields import FieldResolver
 from vtcd.track.window import GROUP_KEYS, TrackOperator
@@ -63,7 +63,7 @@ class Simulation:
     """The coupled model of one vehicle on one line, ready to run batches of samples."""
 
     def __init__(self, vehicle: Vehicle, track_params: ParameterSet, tables: WheelRailTables,
-                 irregularity: Irregularity | None, settings: RunSettings = RunSettings()):
+                 irregularity: RailIrregularity | None, settings: RunSettings = RunSettings()):
         self.vehicle, self.params, self.tables, self.settings = vehicle, track_params, tables, settings
         s = settings
         pitch = track_params["slab.length"] + track_params["slab.gap"]
@@ -90,7 +90,7 @@ class Simulation:
             n_window = self.n_line_slabs
         self.track = SlabTrack(track_params, n_window, x_origin=self.x_origin)
         self.op = TrackOperator(self.track)
-        irr = irregularity if irregularity is not None else Irregularity.none(
+        irr = irregularity if irregularity is not None else RailIrregularity.none(
             self.n_line_slabs * pitch)
         self.system = CoupledSystem(vehicle, self.op, tables, irr, s.speed)
         self.n_steps = int(np.ceil(self.travel / s.speed / s.dt))

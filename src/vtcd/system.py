@@ -27,7 +27,7 @@ O = {name: i for i, name in enumerate(OUT)}
 
 
 @dataclass
-class Irregularity:
+class RailIrregularity:
     """Rail irregularities on a uniform grid along the line, dynamics frame (z down, y right):
     ``z`` and ``y`` (2 sides, n) in m, starting at x0 with spacing dx."""
 
@@ -37,8 +37,8 @@ class Irregularity:
     y: np.ndarray
 
     @staticmethod
-    def none(length: float) -> "Irregularity":
-        return Irregularity(0.0, max(length, 1.0), np.zeros((2, 2)), np.zeros((2, 2)))
+    def none(length: float) -> "RailIrregularity":
+        return RailIrregularity(0.0, max(length, 1.0), np.zeros((2, 2)), np.zeros((2, 2)))
 
     def at(self, x):
         """(z, y, dz/dx, dy/dx) at line positions x (any shape), per side: (2, ...)."""
@@ -58,7 +58,7 @@ class CoupledSystem:
     """Vehicle + track operator + contact tables + irregularity at a constant speed."""
 
     def __init__(self, vehicle: Vehicle, track: TrackOperator, tables: WheelRailTables,
-                 irregularity: Irregularity, speed: float):
+                 irregularity: RailIrregularity, speed: float):
         self.vehicle = vehicle
         self.track = track
         self.tables = tables

@@ -6,7 +6,7 @@ import pytest
 from vtcd.errors import ModelError, ParameterError
 from vtcd.integrators import zhai_integrate
 from vtcd.simulation import RunSettings, Simulation
-from vtcd.system import Irregularity
+from vtcd.system import RailIrregularity
 from vtcd.track import SlabTrack
 from vtcd.track.analyses import WheelLoad, load_vector, solve_static
 from vtcd.track.window import TrackOperator
@@ -25,7 +25,7 @@ def irregular(length, seed=3, scale=1.0):
 
     irr = synthesize("tbt3352", length=length, dx=0.1, seed=seed)
     z, y = irr.rails()
-    return Irregularity(irr.x0, irr.dx, scale * z, scale * y)
+    return RailIrregularity(irr.x0, irr.dx, scale * z, scale * y)
 
 
 @pytest.fixture(scope="module")
@@ -169,7 +169,7 @@ def test_wheelsets_follow_an_alignment_bump_and_settle(vehicle, tables, track_pa
     below its critical speed must (vtcd vehicle stability: about 560 km/h)."""
     x = np.arange(0.0, 300.0, 0.1)
     a = np.where((x > 45) & (x < 55), 0.003 * np.sin(np.pi * (x - 45) / 10) ** 2, 0.0)
-    irr = Irregularity(0.0, 0.1, np.zeros((2, x.size)), np.stack([a, a]))
+    irr = RailIrregularity(0.0, 0.1, np.zeros((2, x.size)), np.stack([a, a]))
     sim = Simulation(vehicle, track_params, tables, irr,
                      RunSettings(length=110.0, run_in=0.0, record_every=20))
     ds = sim.run()

@@ -66,6 +66,8 @@ def static(config, load, at, rail, length, rail_elements_per_bay, assignments, a
     """Static response of the track to a vertical wheel load (or a wheel pair)."""
     dataset_output(output, overwrite)
     png = plot_path(plot, output, overwrite)
+    if not np.isfinite(load):
+        raise ModelError(f"--load = {load:g} N; give a finite wheel load, e.g. 70e3")
     track = build_track(config, assignments, length, rail_elements_per_bay)
     x = default_position(track, at)
     ds = an.static_response(track, [an.WheelLoad(x, s, load) for s in RAILS[rail]])
