@@ -435,8 +435,25 @@ def load_profile(spec, kind: str, **builtin_options) -> Profile:
         raise VtcdError(f"{kind} profile {spec!r} is neither a file nor a built-in profile "
                         f"({', '.join(sorted(BUILTIN))})")
     if path.suffix.lower() in (".prw", ".prr"):
-        return read_simpack(path, kind)
-    return read_text(path, kind)
+        profile = read_simpack(path, kind)
+    else:
+        profile = read_text(path, kind)
+    if kind == WHEEL:
+        _check_flange_side(profile, path)
+    return profile
+
+
+def _check_flange_side(profile: Profile, path: Path) -> None:
+    """A wheel's flange (its largest radius increase, z > 0) lies at negative y (towards the
+    track centre): a profile whose highest point is at its field-side end is mirrored."""
+    y, z = profile.y, profile.z
+    i = int(np.argmax(z))
+    rise = float(z[i] - min(z[0], z[-1]))
+    if y[i] > 0.5 * (y[0] + y[-1]) and rise > 0.005:
+        raise VtcdError(f"{path}: the wheel's flange ({rise * 1e3:.1f} mm high at y = "
+                        f"{y[i] * 1e3:.1f} mm) lies on the field side; y must grow towards the "
+                        "field side with the flange at negative y: mirror y (read_text "
+                        "mirror_y=True, SIMPACK mirror.y = 1)")
 
 
 # --------------------------------------------------------------------------------------------

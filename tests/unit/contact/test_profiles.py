@@ -250,3 +250,16 @@ def test_longest_monotone_run():
     y, z = longest_monotone_run([0, 1, 2, 1.5, 3, 4, 5, 6], np.arange(8.0))
     np.testing.assert_array_equal(y, [1.5, 3, 4, 5, 6])
     np.testing.assert_array_equal(z, [3, 4, 5, 6, 7])
+
+
+def test_wheel_with_its_flange_on_the_field_side_is_refused(tmp_path):
+    wheel = s1002()
+    good = tmp_path / "s1002.txt"
+    good.write_text("\n".join(f"{a * 1e3:.6f} {b * 1e3:.6f}" for a, b in zip(wheel.y, wheel.z)))
+    assert load_profile(good, "wheel").z.max() == pytest.approx(wheel.z.max())
+    bad = tmp_path / "mirrored.txt"
+    bad.write_text("\n".join(f"{-a * 1e3:.6f} {b * 1e3:.6f}" for a, b in zip(wheel.y, wheel.z)))
+    with pytest.raises(VtcdError, match="flange .* lies on the field side; .* mirror y"):
+        load_profile(bad, "wheel")
+    assert load_profile(bad, "rail").y.size == wheel.y.size  # rails are not checked for it
+    assert load_profile(MBENCH_WHEEL, "wheel").z.max() > 0.02
