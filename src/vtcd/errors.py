@@ -9,5 +9,10 @@ class ParameterError(VtcdError):
     """An unknown parameter key or a value outside its plausible range."""
 
 
+def one_line(exc: BaseException) -> str:
+    """An exception's message on one line (its type name when it has none)."""
+    return " ".join(str(exc).split()) or type(exc).__name__
+
+
 class ModelError(VtcdError):
     """A model cannot be built or solved as asked (bad geometry, singular system, ...)."""

@@ -17,6 +17,7 @@ import click
 
 from vtcd import __version__
 from vtcd.errors import VtcdError
+from vtcd.errors import one_line as _one_line
 
 # command name -> module that defines `group`
 COMMANDS: dict[str, str] = {
@@ -90,6 +91,4 @@ def _main(args: list[str], show_trace: bool) -> int:
     return 0
 
 
-def _one_line(exc: BaseException) -> str:
-    text = str(exc).strip() or type(exc).__name__
-    return " ".join(text.split())
+

@@ -6,8 +6,14 @@ from pathlib import Path
 
 import click
 
-from vtcd.cli.common import (DATASET_SUFFIXES, config_argument, dataset_output,
-                             overwrite_option, set_option, write_dataset)
+from vtcd.cli.common import (
+    DATASET_SUFFIXES,
+    config_argument,
+    dataset_output,
+    overwrite_option,
+    set_option,
+    write_dataset,
+)
 
 RUN_FIGURES = ("run-time-histories.png", "run-pads-and-psd.png")
 

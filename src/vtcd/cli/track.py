@@ -9,8 +9,17 @@ import numpy as np
 from rich.console import Console
 from rich.table import Table
 
-from vtcd.cli.common import (config_argument, dataset_output, echo_json, json_option,
-                             overwrite_option, plot_option, plot_path, set_option, write_dataset)
+from vtcd.cli.common import (
+    config_argument,
+    dataset_output,
+    echo_json,
+    json_option,
+    overwrite_option,
+    plot_option,
+    plot_path,
+    set_option,
+    write_dataset,
+)
 from vtcd.config import track_parameters
 from vtcd.errors import ModelError
 from vtcd.track import SIDES, SlabTrack, TrackMesh, n_slabs_for_length

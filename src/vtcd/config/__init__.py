@@ -13,14 +13,21 @@
 
 from __future__ import annotations
 
-from pathlib import Path
 from collections.abc import Mapping, Sequence
+from pathlib import Path
 
 from vtcd.config.files import check_output, read_toml, write_atomic
 from vtcd.config.model import RunConfig, apply_assignments
-from vtcd.config.sections import (SECTION_NAMES, ContactConfig, IrregularityConfig,
-                                  LineConfig, ParameterSection, RandomTable, RecordConfig,
-                                  RunOptions)
+from vtcd.config.sections import (
+    SECTION_NAMES,
+    ContactConfig,
+    IrregularityConfig,
+    LineConfig,
+    ParameterSection,
+    RandomTable,
+    RecordConfig,
+    RunOptions,
+)
 
 
 def load_config(path: str | Path | None = None, assignments: Sequence[str] = ()) -> RunConfig:

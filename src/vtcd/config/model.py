@@ -22,11 +22,23 @@ from pathlib import Path
 from typing import Any
 
 from vtcd.config.files import parse_toml, read_text
-from vtcd.config.sections import (DEFAULT_TRACK, DEFAULT_VEHICLE, RANDOM_TABLE_KEYS,
-                                  SECTION_NAMES, TYPED_SECTIONS, ContactConfig,
-                                  IrregularityConfig, LineConfig, ParameterSection, RandomTable,
-                                  RecordConfig, RunOptions, random_items, random_tables,
-                                  typed_section)
+from vtcd.config.sections import (
+    DEFAULT_TRACK,
+    DEFAULT_VEHICLE,
+    RANDOM_TABLE_KEYS,
+    SECTION_NAMES,
+    TYPED_SECTIONS,
+    ContactConfig,
+    IrregularityConfig,
+    LineConfig,
+    ParameterSection,
+    RandomTable,
+    RecordConfig,
+    RunOptions,
+    random_items,
+    random_tables,
+    typed_section,
+)
 from vtcd.config.toml_text import dumps
 from vtcd.config.values import section_keys, section_table, unknown_key
 from vtcd.errors import ParameterError
@@ -238,7 +250,8 @@ def _set_random(raw: dict, key: str, rest: str, value: Any) -> None:
     name, _, entry = rest.rpartition(".")
     if not name or entry not in RANDOM_TABLE_KEYS:
         raise ParameterError(f"--set {key}: write random.GROUP.KEY.ENTRY=VALUE with ENTRY one "
-                             f"of {', '.join(RANDOM_TABLE_KEYS)}, e.g. random.pad.stiffness_z.cv=0.2")
+                             f"of {', '.join(RANDOM_TABLE_KEYS)}, e.g. "
+                             "random.pad.stiffness_z.cv=0.2")
     if "random" not in raw:  # start from the defaults, as the file would have left them
         raw["random"] = {t.key: t.spec() for t in _default_random()}
     tables = _table(raw, "random")

@@ -12,11 +12,19 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-from vtcd.config.values import (choice, convert, count, number, numbers, section_from_table,
-                                text, unknown_key)
+from vtcd.config.values import (
+    choice,
+    convert,
+    count,
+    number,
+    numbers,
+    section_from_table,
+    text,
+    unknown_key,
+)
 from vtcd.errors import ParameterError
-from vtcd.irregularity import (DEFAULT_DX, DEFAULT_WAVELENGTH_MAX, DEFAULT_WAVELENGTH_MIN,
-                               SPECTRA)
+from vtcd.irregularity import DEFAULT_DX, DEFAULT_WAVELENGTH_MAX, DEFAULT_WAVELENGTH_MIN, SPECTRA
+from vtcd.plain import plain as _plain
 
 DEFAULT_TRACK = "seed-paper-slab-track"
 DEFAULT_VEHICLE = "seed-paper-vehicle"
@@ -246,9 +254,3 @@ def _flatten(table: Mapping, prefix: str = "") -> dict[str, Any]:
         else:
             out[f"{prefix}{k}"] = v
     return out
-
-
-def _plain(value):
-    import numpy as np
-
-    return value.tolist() if isinstance(value, np.ndarray) else value

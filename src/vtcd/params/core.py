@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from vtcd.errors import ParameterError
+from vtcd.plain import plain as _plain
 
 
 @dataclass(frozen=True)
@@ -174,14 +175,6 @@ class ParameterSet:
         doc["units"] = {k: s.unit for k, s in schema(self.kind).items()}
         doc["sources"] = dict(self.sources)
         return json.dumps(doc, indent=indent)
-
-
-def _plain(value):
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    if callable(value):
-        return getattr(value, "__name__", "function")
-    return value
 
 
 # ---------------------------------------------------------------- reading files

@@ -15,9 +15,10 @@ def pyplot():
     return plt
 
 
-def save_figure(fig, path, dpi: int = 120, layout: bool = True) -> Path:
+def save_figure(fig, path, dpi: int = 120, layout: bool = True, close: bool = True) -> Path:
     """Write a figure as PNG (creating the folder; ``layout``: tight layout first; through a
-    temporary file renamed into place) and close it; returns the path."""
+    temporary file renamed into place) and close it unless `close` is false; returns the
+    path."""
     from vtcd.config.files import write_atomic
 
     if layout:
@@ -25,4 +26,5 @@ def save_figure(fig, path, dpi: int = 120, layout: bool = True) -> Path:
     try:
         return write_atomic(path, lambda tmp: fig.savefig(tmp, dpi=dpi, format="png"))
     finally:
-        pyplot().close(fig)
+        if close:
+            pyplot().close(fig)

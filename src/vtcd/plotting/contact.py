@@ -6,8 +6,8 @@ from pathlib import Path
 
 import numpy as np
 
-
 from vtcd.plotting import pyplot as _plt  # noqa: E402
+from vtcd.plotting import save_figure  # noqa: E402
 
 
 def plot_fastsim_comparison(result: dict, path) -> Path:
@@ -48,9 +48,4 @@ def plot_fastsim_comparison(result: dict, path) -> Path:
     fig.suptitle(f"Creep forces, N = {result['inputs']['normal_force'] / 1e3:.0f} kN, "
                  f"mu = {result['inputs']['friction']:g}, a = {1e3 * result['patch']['a']:.2f} mm, "
                  f"b = {1e3 * result['patch']['b']:.2f} mm", fontsize=11)
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)

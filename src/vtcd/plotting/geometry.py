@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
+
+from vtcd.plotting import save_figure
 
 
 def plot_contact_geometry(table, path=None, shifts=None):
@@ -36,9 +36,7 @@ def plot_contact_geometry(table, path=None, shifts=None):
     ax.grid(True, alpha=0.4)
     ax.legend(fontsize=8)
     if path is not None:
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fig.savefig(path, dpi=120)
+        save_figure(fig, path, layout=False, close=False)
     return fig
 
 

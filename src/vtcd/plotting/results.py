@@ -9,16 +9,17 @@ from __future__ import annotations
 
 import difflib
 from collections.abc import Mapping, Sequence
-from pathlib import Path
 
 import numpy as np
 
 from vtcd.errors import VtcdError
+from vtcd.plain import plain as _plain
 
 MAX_LEGEND_LINES = 12
 
 
 from vtcd.plotting import pyplot as _plt  # noqa: E402
+from vtcd.plotting import save_figure  # noqa: E402
 
 
 def check_variables(ds, names: Sequence[str]) -> None:
@@ -101,10 +102,7 @@ def plot_results(ds, variables: Sequence[str], path=None, *, psd: bool = False,
             a.grid(alpha=0.3, which="both")
     fig.tight_layout()
     if path is not None:
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fig.savefig(path, dpi=120)
-        plt.close(fig)
+        save_figure(fig, path, layout=False)
     return fig
 
 
@@ -174,14 +172,6 @@ def _cast(raw, dtype, dim):
         except ValueError:
             raise VtcdError(f"--select {dim}={raw}: {dim} values are numbers") from None
     return raw
-
-
-def _plain(v):
-    if isinstance(v, np.generic):
-        v = v.item()
-    if isinstance(v, bytes):
-        v = v.decode()
-    return v
 
 
 def _seconds(t):

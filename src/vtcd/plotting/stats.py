@@ -8,10 +8,9 @@ One row per response variable: (a) the statistical mean PDFs of several ensemble
 from __future__ import annotations
 
 from collections.abc import Mapping
-from pathlib import Path
-
 
 from vtcd.plotting import pyplot as _plt  # noqa: E402
+from vtcd.plotting import save_figure  # noqa: E402
 
 
 def _label(ds, key: str) -> str:
@@ -51,8 +50,5 @@ def plot_statistics(results: Mapping[str, Mapping[str, object]], path=None):
         ax_pdf.legend(fontsize=8)
     fig.tight_layout()
     if path is not None:
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fig.savefig(path, dpi=150)
-        plt.close(fig)
+        save_figure(fig, path, dpi=150, layout=False)
     return fig
