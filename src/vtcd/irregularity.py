@@ -70,7 +70,6 @@ __all__ = [
     "Spectrum", "PowerLawSpectrum", "GermanSpectrum", "SPECTRA", "get_spectrum",
     "TBT3352", "GERMAN_LOW", "GERMAN_HIGH",
     "Irregularity", "synthesize", "read_csv", "write_csv", "welch_psd", "from_config",
-    "uniform_interp",
 ]
 
 
@@ -331,7 +330,7 @@ class Irregularity:
 
     Per-rail values: ``z(side)`` / ``y(side)`` (see the module docstring for signs), or all at
     once from :meth:`rails`. :meth:`interp` interpolates linearly at any x inside the grid;
-    :meth:`kernel_arrays` gives (x0, dx, table) for compiled code (see :func:`uniform_interp`).
+    :meth:`on_rails` gives the per-rail table that the coupled equations read.
     ``attrs`` holds provenance (spectrum, seed, band, file).
     """
 
@@ -429,12 +428,6 @@ class Irregularity:
         i = np.clip(np.floor((xq - lo) / self.dx).astype(int), 0, self.n - 2)
         return (v[i + 1] - v[i]) / self.dx
 
-    def kernel_arrays(self) -> tuple[float, float, np.ndarray]:
-        """(x0, dx, table) with table of shape (4, n), C-contiguous float64, rows ``z_left,
-        z_right, y_left, y_right`` (m): everything :func:`uniform_interp` needs."""
-        z, y = self.rails()
-        return self.x0, self.dx, np.ascontiguousarray(np.vstack([z, y]), dtype=np.float64)
-
     def on_rails(self, shift: float = 0.0):
         """The per-rail form the coupled equations read (:class:`vtcd.system.RailIrregularity`,
         rows left and right rail), with x moved by `shift` m (user line coordinates ->
@@ -483,24 +476,6 @@ def _grid(length: float, dx: float, x0: float = 0.0) -> np.ndarray:
         raise VtcdError(f"a {length:g} m line at dx = {dx:g} m needs {n:.3g} points; at most "
                         f"{MAX_POINTS:.0e}: use a shorter line or a coarser dx")
     return float(x0) + dx * np.arange(n)
-
-
-def uniform_interp(table: np.ndarray, x0: float, dx: float, row: int, xq: float) -> float:
-    """Linear interpolation of ``table[row]`` (grid x0 + i dx) at xq, clamped to the grid.
-
-    Plain scalar code that ``numba.njit`` compiles as it stands (the kernel's interpolant);
-    with the table of :meth:`Irregularity.kernel_arrays` rows are 0 z_left, 1 z_right,
-    2 y_left, 3 y_right.
-    """
-    n = table.shape[1]
-    s = (xq - x0) / dx
-    if s <= 0.0:
-        return table[row, 0]
-    if s >= n - 1:
-        return table[row, n - 1]
-    i = int(math.floor(s))
-    t = s - i
-    return (1.0 - t) * table[row, i] + t * table[row, i + 1]
 
 
 # --------------------------------------------------------------------------------------------

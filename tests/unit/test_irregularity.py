@@ -192,7 +192,7 @@ def test_synthesis_input_errors():
 # ---------------------------------------------------------------------------------------------
 
 
-def test_per_rail_convention_and_kernel_arrays():
+def test_per_rail_convention():
     irr = ir.synthesize("tbt3352", 50.0, 0.1, 1.0, 120.0, seed=2)
     np.testing.assert_allclose(irr.z("left"), irr.vertical - irr.cross_level / 2)
     np.testing.assert_allclose(irr.z("right"), irr.vertical + irr.cross_level / 2)
@@ -202,16 +202,11 @@ def test_per_rail_convention_and_kernel_arrays():
     assert z.shape == y.shape == (2, irr.n)
     np.testing.assert_allclose(z[1] - z[0], irr.cross_level)
     np.testing.assert_allclose(y[1] - y[0], irr.gauge)
-    x0, dx, table = irr.kernel_arrays()
-    assert table.shape == (4, irr.n) and table.flags.c_contiguous and table.dtype == np.float64
-    np.testing.assert_array_equal(table[3], irr.y("right"))
     with pytest.raises(VtcdError, match="side"):
         irr.z("middle")
 
 
-def test_interpolation_vectorised_and_numba_kernel():
-    import numba
-
+def test_interpolation_and_the_coupled_equations_table_agree():
     irr = ir.synthesize("german-low", 40.0, 0.1, 1.0, 120.0, seed=4)
     xg = irr.x[5:9]
     np.testing.assert_allclose(irr.interp(xg, "z_left"), irr.z("left")[5:9], rtol=1e-12)
@@ -221,13 +216,17 @@ def test_interpolation_vectorised_and_numba_kernel():
     np.testing.assert_allclose(slope, np.diff(irr.vertical) / irr.dx)
     with pytest.raises(VtcdError, match="outside"):
         irr.interp([41.0])
-    x0, dx, table = irr.kernel_arrays()
-    kernel = numba.njit(ir.uniform_interp)
-    xq = np.array([0.0, 0.03, 12.345, 39.99, 40.0])
-    for row, q in enumerate(ir.RAIL_COLUMNS):
-        expect = irr.interp(xq, q)
-        got = [kernel(table, x0, dx, row, float(v)) for v in xq]
-        np.testing.assert_allclose(got, expect, rtol=1e-12, atol=1e-18)
+    shift = 28.6  # user line coordinates -> the simulation's internal ones
+    rails = irr.on_rails(shift)
+    xq = np.array([0.0, 0.03, 12.345, 39.97])
+    z, y, dz, dy = rails.at(xq + shift)
+    for side, name in enumerate(("left", "right")):
+        np.testing.assert_allclose(z[side], irr.interp(xq, f"z_{name}"), rtol=1e-9, atol=1e-15)
+        np.testing.assert_allclose(y[side], irr.interp(xq, f"y_{name}"), rtol=1e-9, atol=1e-15)
+        np.testing.assert_allclose(dz[side], irr.interp(xq, f"z_{name}", derivative=True),
+                                   rtol=1e-7, atol=1e-12)
+        np.testing.assert_allclose(dy[side], irr.interp(xq, f"y_{name}", derivative=True),
+                                   rtol=1e-7, atol=1e-12)
 
 
 def test_none_is_smooth_track():
