@@ -760,7 +760,8 @@ def sample_cross_correlated(field_a: RandomField, field_b: RandomField, rho: flo
 
 
 def field_from_spec(spec: Mapping, mean: float | None = None, spacing: float = 1.0) -> RandomField:
-    """A field from a run-configuration table ``[random."pad.stiffness_z"]`` (DESIGN section 6).
+    """A field from a run-configuration table ``[random."pad.stiffness_z"]``
+    (:class:`vtcd.config.RandomTable`).
 
     Keys: distribution ("uniform", "normal", "lognormal" matched by eq. 18, or a scipy name with
     ``params``), mean (else the nominal value passed here), cv, correlation_length (m) or r0/r1

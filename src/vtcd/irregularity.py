@@ -62,7 +62,7 @@ QUANTITIES = COMPONENTS + RAIL_COLUMNS
 MM_SUSPECT_LIMIT = 0.05
 DEFAULT_DX = 0.1  # m
 MAX_POINTS = 20_000_000  # grid points of one profile (memory: 4 components and the FFT)
-DEFAULT_WAVELENGTH_MIN = 1.0  # m  (DESIGN.md section 6)
+DEFAULT_WAVELENGTH_MIN = 1.0  # m  (default waveband of a run; the paper gives none)
 DEFAULT_WAVELENGTH_MAX = 120.0  # m
 
 __all__ = [

@@ -191,3 +191,25 @@ def test_parameter_files_stand_for_their_section(tmp_path):
     assert cfg.track_parameters()["pad.stiffness_z"] == 2e7
     with pytest.raises(ParameterError, match="is a track parameter set; give a vehicle set"):
         as_config({"vehicle": {"set": str(track)}}).vehicle_parameters()
+
+
+def test_readme_configuration_block_is_the_defaults():
+    from pathlib import Path
+
+    readme = (Path(__file__).parents[2] / "README.md").read_text()
+    block = readme.split("these are the defaults", 1)[1].split("```toml\n", 1)[1]
+    documented = RunConfig.from_text(block.split("```", 1)[0])
+    assert documented.run.speed == pytest.approx(RunConfig().run.speed, rel=1e-5)
+    assert documented.probes == RunConfig().probes  # the middle of the 500 m line
+    assert documented.replace(run=RunConfig().run, record=RunConfig().record) == RunConfig()
+
+
+def test_docstring_examples_run():
+    import doctest
+
+    import vtcd.config.model
+    import vtcd.pipeline
+
+    for module in (vtcd.pipeline, vtcd.config.model):
+        result = doctest.testmod(module, optionflags=doctest.ELLIPSIS)
+        assert result.attempted > 0 and result.failed == 0, module.__name__

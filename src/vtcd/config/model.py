@@ -11,6 +11,16 @@ reads it again to the same configuration.
 * ``run.speed=70``, ``line.length=200``, ``contact.friction=0.4``, ...: a section key;
   ``irregularity.file=...`` replaces the spectrum and ``irregularity.spectrum=...`` the file;
 * ``random=none`` removes every random key; ``random.pad.stiffness_z.cv=0.1`` sets one entry.
+
+>>> cfg = RunConfig.load(None, ["run.speed=70", "contact.friction=0.4", "pad.stiffness_z=3e7"])
+>>> cfg.run.speed, cfg.contact.friction, dict(cfg.track.values)
+(70.0, 0.4, {'pad.stiffness_z': 30000000.0})
+>>> RunConfig.from_text(cfg.to_toml()) == cfg
+True
+>>> RunConfig.load(None, ["line.speed=70"])
+Traceback (most recent call last):
+...
+vtcd.errors.ParameterError: [line] has no key 'speed'; 'speed' belongs in [run]
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Keys of a slab-track parameter set (DESIGN.md section 3), with SI units and plausible ranges.
+"""Keys of a slab-track parameter set (grouped as the paper groups them), with SI units and plausible ranges.
 
 The ranges are wide enough for near-rigid variants used in checks, and narrow enough to catch
 the usual unit slips (a stiffness in MN/m, a damping in kN s/m, a length in mm).
