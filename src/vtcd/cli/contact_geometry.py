@@ -47,9 +47,14 @@ def parse_shift_range(text: str) -> np.ndarray:
 @click.option("--json", "as_json", is_flag=True, help="Print the table as JSON (SI units).")
 @click.option("--plot", "plot_path", type=click.Path(dir_okay=False), default=None,
               help="Write a PNG: profiles with contact points, Delta r and contact angles.")
+@click.option("--overwrite", is_flag=True, help="Replace an existing figure.")
 def geometry(wheel_spec, rail_spec, gauge, flange_back, radius, inclination, shift_text,
-             no_roll, as_json, plot_path):
+             no_roll, as_json, plot_path, overwrite):
     """Contact geometry of a wheelset on two rails against the lateral shift."""
+    if plot_path:
+        from vtcd.config import check_output
+
+        check_output(plot_path, (".png",), overwrite, "figure")
     from vtcd.contact.geometry import WheelsetGeometry, contact_table
     from vtcd.contact.profiles import load_profile
 

@@ -8,7 +8,7 @@ import click
 from rich.console import Console
 from rich.table import Table
 
-from vtcd.cli.common import echo_json, json_option, plot_option
+from vtcd.cli.common import echo_json, json_option, overwrite_option, plot_option, plot_path
 
 
 @click.command("compare-fastsim")
@@ -20,17 +20,17 @@ from vtcd.cli.common import echo_json, json_option, plot_option
               help="Seed of the random part of the creepage history.")
 @json_option
 @plot_option("compare-fastsim.png")
-def compare_fastsim(normal_force, friction, seed, as_json, plot):
+@overwrite_option
+def compare_fastsim(normal_force, friction, seed, as_json, plot, overwrite):
     """Compare the saturated Kalker (SHE) creep forces with FASTSIM on sweeps and a history."""
     from vtcd.contact import fastsim_comparison
 
+    png = plot_path(plot, Path("compare-fastsim.png"), overwrite)
     result = fastsim_comparison(normal_force=normal_force, friction=friction, seed=seed)
-    png = None
-    if plot is not None:
+    if png is not None:
         from vtcd.plotting.contact import plot_fastsim_comparison
 
-        png = plot_fastsim_comparison(
-            result, Path("compare-fastsim.png") if plot == "__auto__" else Path(plot))
+        png = plot_fastsim_comparison(result, png)
     summary = {"inputs": result["inputs"], "patch": result["patch"], "rms": result["rms"]}
     if png:
         summary["plot"] = str(png)
