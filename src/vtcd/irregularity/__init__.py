@@ -20,7 +20,8 @@ i.e. v and a are the means of the two rails and c and g their differences, the c
 relations used for track-irregularity spectra (e.g. "Method of equivalency transform for power
 spectrum density of track irregularity on central line from on left/right rail", Journal of
 Traffic and Transportation Engineering, 2002, transport.chd.edu.cn/article/id/200203006; Zhai,
-*Vehicle-Track Coupled Dynamics*, Springer 2020, ch. 3). A widening gauge moves the left rail to -y and the right rail to +y.
+*Vehicle-Track Coupled Dynamics*, Springer 2020, ch. 3). A widening gauge moves the left
+rail to -y and the right rail to +y.
 
 Spectra are one-sided PSDs S(f) in m^2/(1/m) of the spatial frequency f = 1/wavelength (1/m):
 the variance of an irregularity over a waveband is the integral of S(f) df over that band, and
