@@ -81,13 +81,15 @@ class BuiltRun:
 
     def _irregularity(self, total: float, half_vehicle: float):
         """The rail irregularity in internal line coordinates (None: a smooth track)."""
-        from vtcd.irregularity import from_config, read_csv
+        from vtcd.irregularity import read_csv, synthesize
 
         cfg, sec = self.config, self.config.irregularity
         if sec.smooth:
             return None
         if sec.file is None:  # synthesised over the whole line from internal x = 0
-            raw, shift = from_config(sec, total, seed=cfg.irregularity_seed), 0.0
+            raw = synthesize(sec.spectrum, total, sec.dx, sec.wavelength_min,
+                             sec.wavelength_max, cfg.irregularity_seed)
+            shift = 0.0
         else:  # a measured file in user coordinates
             raw, shift = read_csv(cfg.path(sec.file), units=sec.units), self.x_offset
             _check_coverage(raw, cfg, half_vehicle)

@@ -59,6 +59,20 @@ def test_readme_python_snippet_runs(monkeypatch):
     assert float(ds["vehicle_position"][0]) == pytest.approx(0.0, abs=1e-9)
 
 
+def test_synthesised_irregularity_is_the_seeded_profile_of_the_line():
+    from vtcd.irregularity import synthesize
+
+    sets = ["line.length=6", "line.run_in=2", "random=none", "irregularity.wavelength_max=60",
+            "irregularity.seed=3"]
+    built = vtcd.build(set=sets)
+    irr = built.simulation.system.irr
+    total = irr.dx * (irr.z.shape[1] - 1)
+    ref = synthesize("tbt3352", total, 0.1, 1.0, 60.0, seed=3).on_rails()
+    np.testing.assert_array_equal(irr.z, ref.z)
+    np.testing.assert_array_equal(irr.y, ref.y)
+    assert vtcd.build(set=SHORT).simulation.system.irr.z.max() == 0.0  # smooth track
+
+
 def _pad_values(x):
     return np.where((x > 2.0) & (x < 4.0), 2e7, 4e7)
 

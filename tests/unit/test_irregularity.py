@@ -325,18 +325,3 @@ def test_millimetre_file_refuses_a_spike(tmp_path):
         ir.read_csv(p)
     p.write_text("# units: mm\nx,vertical\n0,0.5\n1,12.0\n2,0.3\n")
     assert ir.read_csv(p).vertical[1] == pytest.approx(0.012)
-
-
-def test_from_config_section(tmp_path):
-    irr = ir.from_config({"spectrum": "none"}, 20.0)
-    assert np.all(irr.vertical == 0) and irr.length == pytest.approx(20.0)
-    a = ir.from_config({"spectrum": "tbt3352", "wavelength_max": 60.0}, 100.0, seed=3)
-    b = ir.synthesize("tbt3352", 100.0, 0.1, 1.0, 60.0, seed=3)
-    np.testing.assert_array_equal(a.vertical, b.vertical)
-    p = a.to_csv(tmp_path / "line.csv")
-    c = ir.from_config({"file": "line.csv"}, 100.0, base_dir=tmp_path)
-    np.testing.assert_array_equal(c.gauge, a.gauge)
-    with pytest.raises(VtcdError, match="covers 100 m"):
-        ir.from_config({"file": str(p)}, 500.0)
-    with pytest.raises(VtcdError, match="has no key 'lenght'"):
-        ir.from_config({"lenght": 3}, 10.0)

@@ -42,7 +42,7 @@ Measured profiles (:func:`read_csv`): see its docstring for the file format. Eve
 is SI (m); a file may hold millimetres if it says so (``# units: mm``).
 """
 
-from vtcd.irregularity.files import MM_SUSPECT_LIMIT, from_config, read_csv, write_csv
+from vtcd.irregularity.files import MM_SUSPECT_LIMIT, read_csv, write_csv
 from vtcd.irregularity.profile import (
                                        DEFAULT_DX,
                                        MAX_POINTS,
@@ -72,5 +72,5 @@ __all__ = [
     "MAX_POINTS", "DEFAULT_WAVELENGTH_MIN", "DEFAULT_WAVELENGTH_MAX",
     "Spectrum", "PowerLawSpectrum", "GermanSpectrum", "SPECTRA", "get_spectrum",
     "TBT3352", "GERMAN_LOW", "GERMAN_HIGH",
-    "Irregularity", "synthesize", "read_csv", "write_csv", "welch_psd", "from_config",
+    "Irregularity", "synthesize", "read_csv", "write_csv", "welch_psd",
 ]

@@ -1,4 +1,4 @@
-"""Measured irregularity profiles in CSV files, and the ``[irregularity]`` section of a run."""
+"""Measured irregularity profiles in CSV files."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from vtcd.errors import VtcdError
-from vtcd.irregularity.profile import QUANTITIES, RAIL_COLUMNS, Irregularity, synthesize
+from vtcd.irregularity.profile import QUANTITIES, RAIL_COLUMNS, Irregularity
 from vtcd.irregularity.spectra import COMPONENTS
 
 #: A measured value above this (m) is refused: in a file declared in metres it is taken for
@@ -222,35 +222,3 @@ def _components_from_columns(path, vals: dict, line_numbers) -> dict[str, np.nda
                                 " give one of them")
         comps[c] = vals.get(c, derived.get(c, np.zeros(n)))
     return comps
-
-
-# --------------------------------------------------------------------------------------------
-# Run configuration ([irregularity] section, vtcd.config.sections.IrregularityConfig)
-# --------------------------------------------------------------------------------------------
-
-
-def from_config(section, length: float, seed: int = 1, base_dir=None) -> Irregularity:
-    """The irregularity of a run from its ``[irregularity]`` section (an
-    :class:`~vtcd.config.sections.IrregularityConfig`, or its TOML table).
-
-    A spectrum ("none" for a smooth track) is synthesised over `length` m from x = 0 with the
-    section's ``seed`` (default: `seed`); a measured ``file`` (relative to `base_dir`) is read
-    as it is and must span `length` m.
-    """
-    from vtcd.config.sections import IrregularityConfig
-
-    sec = section if isinstance(section, IrregularityConfig) else \
-        IrregularityConfig.from_table(section or {})
-    if sec.file is not None:
-        p = Path(sec.file)
-        if base_dir is not None and not p.is_absolute():
-            p = Path(base_dir) / p
-        irr = read_csv(p, units=sec.units)
-        if irr.length < length - 1e-9:
-            raise VtcdError(f"{p}: the profile covers {irr.length:g} m, the line needs "
-                            f"{length:g} m")
-        return irr
-    if sec.smooth:
-        return Irregularity.none(length, sec.dx)
-    return synthesize(sec.spectrum, length, sec.dx, sec.wavelength_min, sec.wavelength_max,
-                      sec.seed if sec.seed is not None else int(seed))
