@@ -5,8 +5,9 @@ import json
 import numpy as np
 import pytest
 
+from vtcd.config import track_parameters
 from vtcd.errors import ParameterError
-from vtcd.params import apply_assignments, builtin_names, load_set, parse_assignment
+from vtcd.params import builtin_names, load_set, parse_assignment
 
 
 def test_builtin_track_set_holds_table_2_in_si(track_params):
@@ -55,8 +56,8 @@ def test_zero_damping_allowed_and_arrays_checked(track_params):
 def test_set_assignments_and_user_file(tmp_path, track_params):
     assert parse_assignment("rail.beam=euler") == ("rail.beam", "euler")
     assert parse_assignment("pad.stiffness_z=3e7") == ("pad.stiffness_z", 3e7)
-    over = apply_assignments(track_params, ["pad.stiffness_z=3e7", "rail.beam=euler"])
-    assert over["pad.stiffness_z"] == 3e7 and over.sources["rail.beam"] == "--set"
+    over = track_parameters(None, ["pad.stiffness_z=3e7", "rail.beam=euler"])
+    assert over["pad.stiffness_z"] == 3e7 and over.sources["rail.beam"] == "configuration"
     f = tmp_path / "soft.toml"
     f.write_text('name = "soft"\nkind = "track"\nbase = "seed-paper-slab-track"\n'
                  '[pad]\nstiffness_z = { value = 2.0e7, source = "my measurement" }\n')

@@ -7,7 +7,7 @@ from rich.console import Console
 from rich.table import Table
 
 from vtcd.cli.common import echo_json, json_option, set_option
-from vtcd.params import apply_assignments, builtin_names, load_builtin, load_set
+from vtcd.params import builtin_names, load_builtin, load_set
 
 
 @click.group("params")
@@ -35,7 +35,12 @@ def list_(as_json):
 @json_option
 def show(name, assignments, as_json):
     """Show a parameter set NAME (built-in name or TOML file), with --set overrides."""
-    pset = apply_assignments(load_set(name), list(assignments))
+    from vtcd.config import as_config
+
+    kind = load_set(name).kind  # a track or a vehicle set; --set items apply to its section
+    cfg = as_config({kind: {"set": str(name)}},
+                    [a if a.strip().startswith(f"{kind}.") else f"{kind}.{a}" for a in assignments])
+    pset = cfg.track_parameters() if kind == "track" else cfg.vehicle_parameters()
     if as_json:
         click.echo(pset.to_json())
         return

@@ -259,12 +259,6 @@ def parse_assignment(text: str) -> tuple[str, Any]:
     return key, value
 
 
-def apply_assignments(pset: ParameterSet, assignments: list[str]) -> ParameterSet:
-    if not assignments:
-        return pset
-    return pset.with_values(dict(parse_assignment(a) for a in assignments), source="--set")
-
-
 def evaluate(spec: Spec, value: Any, count: int, positions: Callable[[], tuple] | None,
              what: str) -> np.ndarray:
     """Resolve a scalar, array or function of position into ``count`` validated numbers.
