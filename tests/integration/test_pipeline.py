@@ -47,6 +47,18 @@ def test_built_run_runs_many_samples_as_single_runs_do():
     assert "sperling_index_z" in batch and batch["sperling_index_z"].dims[0] == "sample"
 
 
+def test_built_run_pickles_as_its_configuration():
+    import pickle
+
+    built = vtcd.build(set=SHORT + ["contact.friction=0.4"])
+    data = pickle.dumps(built)
+    assert len(data) < 20_000  # the configuration, not the model
+    again = pickle.loads(data)
+    assert again.config == built.config and again.simulation is not built.simulation
+    assert again.simulation.tables.material.friction == 0.4
+    np.testing.assert_array_equal(again.line_pad_x, built.line_pad_x)
+
+
 def test_readme_python_snippet_runs(monkeypatch):
     monkeypatch.chdir(README.parent)  # the snippet names files from the repository root
     text = README.read_text()
