@@ -213,3 +213,42 @@ def test_docstring_examples_run():
     for module in (vtcd.pipeline, vtcd.config.model):
         result = doctest.testmod(module, optionflags=doctest.ELLIPSIS)
         assert result.attempted > 0 and result.failed == 0, module.__name__
+
+
+# -------------------------------------------------------------------------------- fuzzing
+
+from hypothesis import given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+from vtcd.config.sections import TYPED_SECTIONS  # noqa: E402
+from vtcd.config.values import section_keys  # noqa: E402
+
+SCALARS = (st.integers(-10**12, 10**12) | st.floats(allow_nan=True, allow_infinity=True)
+           | st.booleans() | st.text(max_size=12))
+VALUES = st.recursive(SCALARS, lambda inner: st.lists(inner, max_size=3)
+                      | st.dictionaries(st.text(max_size=5), inner, max_size=2), max_leaves=5)
+KEYS = st.sampled_from(sorted({(s, k) for s, c in TYPED_SECTIONS.items()
+                               for k in section_keys(c)}))
+
+
+@settings(max_examples=300, deadline=None)
+@given(KEYS, VALUES)
+def test_any_value_of_any_key_is_accepted_or_a_one_line_error(key, value):
+    section, name = key
+    try:
+        cfg = RunConfig.from_mapping({section: {name: value}})
+    except ParameterError as exc:
+        assert "\n" not in str(exc) and name in str(exc)
+        return
+    assert RunConfig.from_text(cfg.to_toml()) == cfg
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.text(min_size=1, max_size=40))
+def test_any_set_item_is_accepted_or_a_one_line_error(item):
+    try:
+        cfg = RunConfig.load(None, [item])
+    except ParameterError as exc:
+        assert "\n" not in str(exc)
+        return
+    assert RunConfig.from_text(cfg.to_toml()) == cfg
