@@ -62,10 +62,13 @@ def test_built_run_pickles_as_its_configuration():
 def test_readme_python_snippet_runs(monkeypatch):
     monkeypatch.chdir(README.parent)  # the snippet names files from the repository root
     text = README.read_text()
-    section = text[text.index("## Python API"):]
-    code = re.search(r"```python\n(.*?)```", section, re.S).group(1)
+    section = text[text.index("## Python API"):text.index("## Layout")]
     namespace = {}
-    exec(compile(code, "README.md", "exec"), namespace)  # noqa: S102 - our own README
+    blocks = re.findall(r"```python\n(.*?)```", section, re.S)
+    assert len(blocks) == 2
+    for code in blocks:
+        exec(compile(code, "README.md", "exec"), namespace)  # noqa: S102 - our own README
+    assert float(namespace["static"]["rail_displacement_z"].max()) > 0
     ds = namespace["ds"]
     assert "[contact]" in ds.attrs["config"] and "sperling_index_z" in ds
     assert float(ds["vehicle_position"][0]) == pytest.approx(0.0, abs=1e-9)
