@@ -96,7 +96,8 @@ def group(config, n_samples, seed, output, kind, workers, scheduler, batch_size,
     --resume.
     """
     from vtcd.config import read_config
-    from vtcd.ensemble import DynamicRunner, EnsembleSpec, make_runner, run_ensemble, store_info
+    from vtcd.ensemble import (DynamicRunner, EnsembleSpec, make_runner, run_ensemble,
+                               store_info)
 
     n_workers = _workers(str(workers))
     if scheduler is not None and n_workers != 1:
