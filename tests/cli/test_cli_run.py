@@ -67,3 +67,25 @@ def test_soft_pad_zone_in_line_coordinates(capsys, tmp_path):
     z = ds["rail_displacement_z"].sel(wheelset=1, side="left").values
     pos = ds["vehicle_position"].values
     assert z.max() > 1.3 * np.median(z[(pos < 10)])
+
+
+def test_contact_section_and_set_reach_the_run(capsys, tmp_path):
+    cfg = tmp_path / "c.toml"
+    cfg.write_text('[contact]\nfriction = 0.4\n[line]\nlength = 2.0\nrun_in = 1.0\n'
+                   "[irregularity]\nspectrum = \"none\"\n[random]\n")
+    nc = tmp_path / "c.nc"
+    code, _, err = run(capsys, "run", str(cfg), "-o", str(nc), "--quiet")
+    assert code == 0, err
+    assert "friction = 0.4\n" in xr.open_dataset(nc).attrs["config"]
+    code, _, err = run(capsys, "run", str(cfg), "-o", str(nc), "--quiet", "--overwrite",
+                       "--set", "contact.friction=0.25")
+    assert code == 0, err
+    assert "friction = 0.25\n" in xr.open_dataset(nc).attrs["config"]
+
+
+def test_misspelt_key_in_a_file_is_refused(capsys, tmp_path):
+    cfg = tmp_path / "c.toml"
+    cfg.write_text("[run]\nsped = 80\n")
+    code, _, err = run(capsys, "run", str(cfg), "-o", str(tmp_path / "r.nc"), "--quiet")
+    assert code == 2 and "[run] has no key 'sped'; did you mean speed" in err
+    assert not (tmp_path / "r.nc").exists()
