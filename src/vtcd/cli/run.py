@@ -15,8 +15,6 @@ from vtcd.cli.common import (
     write_dataset,
 )
 
-RUN_FIGURES = ("run-time-histories.png", "run-pads-and-psd.png")
-
 
 @click.command("run")
 @config_argument
@@ -32,10 +30,11 @@ def group(config, output, assignments, plot_dir, overwrite, quiet):
     track with TB/T 3352 irregularities and rail-pad stiffness normal with CV 0.2)."""
     from vtcd.config import check_output
     from vtcd.pipeline import build
+    from vtcd.plotting.runs import STANDARD_FIGURES
 
     dataset_output(output, overwrite, DATASET_SUFFIXES)
     if plot_dir is not None:
-        for name in RUN_FIGURES:
+        for name in STANDARD_FIGURES:
             check_output(plot_dir / name, (".png",), overwrite, "figure")
     built = build(config, list(assignments))
     ds = built.run(progress=not quiet)

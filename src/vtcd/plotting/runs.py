@@ -6,6 +6,9 @@ from pathlib import Path
 
 import numpy as np
 
+#: the file names :func:`standard_figures` writes into its folder
+STANDARD_FIGURES = ("run-time-histories.png", "run-pads-and-psd.png")
+
 
 def standard_figures(ds, folder) -> list[Path]:
     """Wheel-rail forces, rail displacement and car-body accelerations against position, the
@@ -42,7 +45,7 @@ def standard_figures(ds, folder) -> list[Path]:
     axes[0].set_title(f"{ds.attrs.get('vehicle_set', '')} on {ds.attrs.get('track_set', '')} at "
                       f"{ds.attrs.get('speed_m_s', 0) * 3.6:.0f} km/h", fontsize=10)
     fig.tight_layout()
-    paths.append(_save(fig, folder / "run-time-histories.png"))
+    paths.append(_save(fig, folder / STANDARD_FIGURES[0]))
 
     fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(9, 6))
     kz = ds["pad_stiffness_z"]
@@ -63,7 +66,7 @@ def standard_figures(ds, folder) -> list[Path]:
     ax2.legend(fontsize=8)
     ax2.grid(alpha=0.3, which="both")
     fig.tight_layout()
-    paths.append(_save(fig, folder / "run-pads-and-psd.png"))
+    paths.append(_save(fig, folder / STANDARD_FIGURES[1]))
     return paths
 
 
