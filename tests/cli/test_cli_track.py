@@ -32,6 +32,7 @@ def test_track_static_json_and_netcdf(capsys, tmp_path):
     assert abs(doc["support_reaction_z"] / 1e5 - 1) < 1e-9
     ds = xr.open_dataset(nc)
     assert ds["rail_displacement_z"].attrs["units"] == "m"
+    assert 'set = "seed-paper-slab-track"' in ds.attrs["config"]
     assert (tmp_path / "s.png").stat().st_size > 10_000
 
 

@@ -20,7 +20,8 @@ from vtcd.cli.common import (
     set_option,
     write_dataset,
 )
-from vtcd.config import track_parameters
+from vtcd.config import as_config
+from vtcd.config.toml_text import dumps
 from vtcd.errors import ModelError
 from vtcd.track import SIDES, SlabTrack, TrackMesh, n_slabs_for_length
 from vtcd.track import analyses as an
@@ -33,12 +34,16 @@ mesh_option = click.option("--rail-elements-per-bay", type=int, default=2, show_
                            help="Rail beam elements between two pads.")
 
 
-def build_track(config, assignments, length, epb) -> SlabTrack:
+def build_track(config, assignments, length, epb) -> tuple[SlabTrack, str]:
+    """The slab track of a configuration's [track] section, and that section as TOML (stored
+    in the result's attributes)."""
     if not 0 < length <= 10_000:
         raise ModelError(f"--length = {length:g} m; give a positive length up to 10000 m")
-    params = track_parameters(config, list(assignments))
-    return SlabTrack(params, n_slabs_for_length(params, length),
+    cfg = as_config(config, list(assignments))
+    params = cfg.track_parameters()
+    track = SlabTrack(params, n_slabs_for_length(params, length),
                      TrackMesh(rail_elements_per_bay=epb))
+    return track, dumps({"track": cfg.track.table()})
 
 
 def default_position(track: SlabTrack, at: float | None) -> float:
@@ -77,9 +82,10 @@ def static(config, load, at, rail, length, rail_elements_per_bay, assignments, a
     png = plot_path(plot, output, overwrite)
     if not np.isfinite(load):
         raise ModelError(f"--load = {load:g} N; give a finite wheel load, e.g. 70e3")
-    track = build_track(config, assignments, length, rail_elements_per_bay)
+    track, config_text = build_track(config, assignments, length, rail_elements_per_bay)
     x = default_position(track, at)
     ds = an.static_response(track, [an.WheelLoad(x, s, load) for s in RAILS[rail]])
+    ds.attrs["config"] = config_text
     write_dataset(ds, output)
     if png:
         from vtcd.plotting.track import plot_static
@@ -125,10 +131,11 @@ def receptance(config, at, rail, fmin, fmax, n_freq, direction, mass, length,
     """Rail point receptance (m/N) over frequency."""
     dataset_output(output, overwrite)
     png = plot_path(plot, output, overwrite)
-    track = build_track(config, assignments, length, rail_elements_per_bay)
+    track, config_text = build_track(config, assignments, length, rail_elements_per_bay)
     x = default_position(track, at)
     ds = an.receptance(track, x, SIDES.index(rail), an.frequency_grid(fmin, fmax, n_freq),
                        mass=mass, direction=direction)
+    ds.attrs["config"] = config_text
     write_dataset(ds, output)
     if png:
         from vtcd.plotting.track import plot_receptance
@@ -168,8 +175,9 @@ def modes(config, n_modes, fmin, mass, length, rail_elements_per_bay, assignment
     """Natural frequencies and rail mode shapes of a track section."""
     dataset_output(output, overwrite)
     png = plot_path(plot, output, overwrite)
-    track = build_track(config, assignments, length, rail_elements_per_bay)
+    track, config_text = build_track(config, assignments, length, rail_elements_per_bay)
     ds = an.natural_modes(track, n_modes, mass=mass, fmin=fmin)
+    ds.attrs["config"] = config_text
     write_dataset(ds, output)
     if png:
         from vtcd.plotting.track import plot_modes
