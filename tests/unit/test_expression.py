@@ -106,6 +106,12 @@ def test_fuzzed_text_either_evaluates_finitely_or_gives_a_parameter_error(tokens
         assert value.shape == X.shape and np.all(np.isfinite(value))
 
 
+@pytest.mark.parametrize("text", ["0/0", "1/0", "1 % 0", "1 // 0", "pi / 0", "1 / (x - x)"])
+def test_division_by_zero_is_a_one_line_error(text):
+    with pytest.raises(ParameterError, match="is not finite at x"):
+        expression("pad.stiffness_z", text)(X, Y)
+
+
 @settings(max_examples=200, deadline=1000)
 @given(st.text(max_size=60))
 def test_arbitrary_text_never_escapes_as_another_exception(text):

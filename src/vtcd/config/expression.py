@@ -144,7 +144,7 @@ def _constant(value):
         raise _Refused(f"the literal {value!r:.40} is not a number")
     if isinstance(value, int) and value.bit_length() > 1000:
         raise _Refused("a number in the text is too large")
-    number = float(value)
+    number = np.float64(value)  # NumPy arithmetic: 0/0 is NaN (refused below), not an exception
     if not np.isfinite(number) or abs(number) > MAX_LITERAL:
         raise _Refused(f"the number {value:.3g} is out of range (|n| <= {MAX_LITERAL:g})")
     return lambda env: number
@@ -154,7 +154,7 @@ def _name(name: str):
     if name in VARIABLES:
         return lambda env: env[name]
     if name in CONSTANTS:
-        number = CONSTANTS[name]
+        number = np.float64(CONSTANTS[name])
         return lambda env: number
     raise _Refused(f"the name {name!r} is unknown")
 
