@@ -10,7 +10,8 @@ from __future__ import annotations
 import argparse
 import time
 
-from vtcd.runconfig import build, draw_fields, merged_config
+from vtcd.ensemble.spec import draw_run_fields as draw_fields
+from vtcd.runconfig import build, merged_config
 
 
 def measure(length: float, n_samples: int, backend: str = "numba") -> dict:

@@ -12,7 +12,8 @@ import argparse
 
 import numpy as np
 
-from vtcd.runconfig import build, draw_fields, merged_config
+from vtcd.ensemble.spec import draw_run_fields as draw_fields
+from vtcd.runconfig import build, merged_config
 
 
 def metrics(ds):

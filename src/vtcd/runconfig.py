@@ -159,28 +159,6 @@ def build(cfg: dict):
     return Prepared(sim, cfg, x_offset, seed)
 
 
-def draw_fields(prep: Prepared, sample_indices) -> dict[str, np.ndarray]:
-    """The random track fields of the given samples: ``{key: (len(indices), n_line_pads)}``.
-
-    The same draw as an ensemble's (:func:`vtcd.ensemble.draw_fields` on the
-    :class:`vtcd.ensemble.EnsembleSpec` of this configuration, base seed ``run.seed``): sample i
-    draws from its own seed stream, the random keys in the configuration's order, so a single
-    run's fields (sample 0) are those of sample 0 of ``vtcd ensemble`` with the same seed, and
-    any sample is identical whatever the batching. ``{}`` when nothing is random.
-    """
-    from vtcd.ensemble import EnsembleSpec
-    from vtcd.ensemble import draw_fields as draw_ensemble_fields
-
-    idx = [int(i) for i in sample_indices]
-    if not prep.config.get("random") or not idx:
-        return {}
-    spec = EnsembleSpec.from_config(prep.config, max(idx) + 1, prep.seed,
-                                    assignments=prep.config.get("_track_assignments", ()),
-                                    config_text="")
-    sim = prep.simulation
-    return draw_ensemble_fields(spec, sim.n_line_pads, float(sim.params["pad.spacing"]), idx)
-
-
 def config_text(cfg: dict) -> str:
     """The effective configuration as TOML-like text (stored in result attributes)."""
     lines = []

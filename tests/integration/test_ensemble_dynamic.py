@@ -16,6 +16,8 @@ from vtcd.cli import main
 from vtcd.errors import VtcdError
 from vtcd.stats import response_statistics
 
+pytestmark = pytest.mark.integration
+
 N, BATCH, SEED = 8, 2, 7
 LINE = ["--set", "line.length=10", "--set", "line.run_in=5"]
 SETS = ["line.length=10", "line.run_in=5", f"run.seed={SEED}"]  # what `--seed 7` adds

@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 
-from vtcd.runconfig import build, draw_fields, merged_config
+from vtcd.ensemble.spec import draw_run_fields as draw_fields
+from vtcd.runconfig import build, merged_config
 
 
 @pytest.mark.slow

@@ -17,9 +17,12 @@ import xarray as xr
 from click.testing import CliRunner
 
 from vtcd.cli import main
-from vtcd.cli import study as S
+from vtcd.cli.study import group as study_group
+from vtcd.studies import section41 as S
 from vtcd.fields import make_marginal
 from vtcd.stats import convergence_count, open_store, response_statistics, summarize
+
+pytestmark = pytest.mark.integration
 
 N, LENGTH, BATCH = 4, 10.0, 4
 OPTS = ["--samples", str(N), "--length", str(LENGTH), "--batch", str(BATCH), "--run-in", "5"]
@@ -133,7 +136,7 @@ def test_complete_stores_are_reused_and_interrupted_ones_need_resume(out, tmp_pa
     status[:] = -1  # as if interrupted before its (only) batch was written
     xr.Dataset({"run_status": (("sample",), status)}).to_zarr(
         store, region={"sample": slice(0, N)}, consolidated=False, zarr_format=2)
-    res = CliRunner().invoke(S.group, ["figure7", *OPTS, "-o", str(tmp_path)])
+    res = CliRunner().invoke(study_group, ["figure7", *OPTS, "-o", str(tmp_path)])
     assert res.exit_code != 0 and "pass --resume" in str(res.exception)
     text = study("figure7", *OPTS, "-o", str(tmp_path), "--resume")
     assert f"computed {N} samples" in text
@@ -144,7 +147,7 @@ def test_complete_stores_are_reused_and_interrupted_ones_need_resume(out, tmp_pa
 
 
 def test_other_settings_are_refused(out):
-    res = CliRunner().invoke(S.group, ["figure7", *OPTS[2:], "--samples", "3", "-o", str(out)])
+    res = CliRunner().invoke(study_group, ["figure7", *OPTS[2:], "--samples", "3", "-o", str(out)])
     assert res.exit_code != 0 and "other settings" in str(res.exception)
 
 

@@ -211,6 +211,7 @@ def test_static_runner_takes_fields_of_other_track_keys(key, dim, n, tmp_path):
 # -------------------------------------------------------------------------------- executors
 
 
+@pytest.mark.integration
 def test_two_worker_processes_give_the_same_values(reference, tmp_path):
     path = tmp_path / "pool.zarr"
     summary = E.run_ensemble(make_runner(), make_spec(), path, workers=2, progress=False)
@@ -218,6 +219,7 @@ def test_two_worker_processes_give_the_same_values(reference, tmp_path):
     assert_same_store(reference, path)
 
 
+@pytest.mark.integration
 def test_dask_local_cluster_gives_the_same_values(reference, tmp_path):
     distributed = pytest.importorskip("distributed")
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
@@ -256,6 +258,7 @@ def test_interrupted_run_resumes_without_recomputing_finished_samples(reference,
     assert third.calls == []
 
 
+@pytest.mark.integration
 def test_a_dead_worker_process_loses_only_its_batches_and_resume_completes(reference, tmp_path):
     path = tmp_path / "crashed.zarr"
     with pytest.raises(E.EnsembleIncomplete, match="resume") as info:

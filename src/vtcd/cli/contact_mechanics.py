@@ -22,7 +22,7 @@ from vtcd.cli.common import echo_json, json_option, plot_option
 @plot_option("compare-fastsim.png")
 def compare_fastsim(normal_force, friction, seed, as_json, plot):
     """Compare the saturated Kalker (SHE) creep forces with FASTSIM on sweeps and a history."""
-    from vtcd.contact import fastsim_comparison
+    from vtcd.studies.section23 import fastsim_comparison
 
     result = fastsim_comparison(normal_force=normal_force, friction=friction, seed=seed)
     png = None

@@ -33,7 +33,8 @@ def coupled_run(out: Path, length: float):
 
     from vtcd.indices import summary_rich_table, summary_table
     from vtcd.plotting.runs import standard_figures
-    from vtcd.runconfig import build, config_text, draw_fields, finish, merged_config
+    from vtcd.ensemble.spec import draw_run_fields as draw_fields
+    from vtcd.runconfig import build, config_text, finish, merged_config
 
     cfg = merged_config(None, [f"line.length={length}"])
     prep = build(cfg)

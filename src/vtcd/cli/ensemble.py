@@ -12,7 +12,7 @@ from vtcd.errors import VtcdError
 
 
 def _workers(value: str) -> int:
-    from vtcd.ensemble import _cpu_count
+    from vtcd.ensemble.executors import _cpu_count
 
     if value == "auto":
         return _cpu_count()

@@ -21,7 +21,8 @@ from vtcd.cli.common import config_argument, set_option, write_netcdf
 def group(config, output, assignments, plot_dir, quiet):
     """Run the coupled simulation (default: the paper's case, 300 km/h over 500 m of slab
     track with TB/T 3352 irregularities and rail-pad stiffness normal with CV 0.2)."""
-    from vtcd.runconfig import build, config_text, draw_fields, finish, merged_config
+    from vtcd.ensemble.spec import draw_run_fields as draw_fields
+    from vtcd.runconfig import build, config_text, finish, merged_config
 
     cfg = merged_config(config, list(assignments))
     prep = build(cfg)

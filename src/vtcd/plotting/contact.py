@@ -13,7 +13,7 @@ from vtcd.plotting import pyplot as _plt  # noqa: E402
 def plot_fastsim_comparison(result: dict, path) -> Path:
     """Kalker + Shen-Hedrick-Elkins against FASTSIM (paper Sec. 2.3, Figure 5).
 
-    ``result`` is the dict of :func:`vtcd.contact.fastsim_comparison`. Top: creep force against
+    ``result`` is the dict of :func:`vtcd.studies.section23.fastsim_comparison`. Top: creep force against
     creepage for the sweeps; bottom: longitudinal and lateral force of the hunting history.
     """
     plt = _plt()

@@ -1,15 +1,10 @@
 """Creep forces: Kalker's coefficients, linear theory, SHE, Polach, FASTSIM, kinematics, CLI."""
 
-import json
-
 import numpy as np
 import pytest
-from click.testing import CliRunner
 
-from vtcd.cli.contact_mechanics import compare_fastsim
 from vtcd.contact import (
     fastsim,
-    fastsim_comparison,
     fastsim_reference,
     hertz_patch,
     kalker_coefficients,
@@ -177,22 +172,3 @@ def test_wheelset_creepages_pure_rolling_and_yaw():
     assert xi_big == pytest.approx(-1e-3 / r0)  # larger rolling radius: wheel surface lags
     with pytest.raises(VtcdError, match="nominal_radius"):
         wheelset_creepages(v, 0.0, 0.0, 0.0, r0, delta, l0)
-
-
-def test_section_2_3_comparison_agrees_without_spin():
-    res = fastsim_comparison(n_points=31)
-    assert res["rms"]["xi sweep Fx"]["relative_to_muN"] < 0.02
-    assert res["rms"]["eta sweep Fy"]["relative_to_muN"] < 0.02
-    assert all(np.isfinite(v["newton"]) for v in res["rms"].values())
-    assert res["history"]["t"].size == len(res["history"]["fastsim"][0])
-
-
-def test_cli_compare_fastsim_json_and_plot(tmp_path):
-    png = tmp_path / "fig5.png"
-    out = CliRunner().invoke(compare_fastsim, ["--json", "--plot", str(png), "--friction", "0.35"])
-    assert out.exit_code == 0, out.output
-    summary = json.loads(out.output)
-    assert summary["inputs"]["friction"] == 0.35 and "history Fy" in summary["rms"]
-    assert png.stat().st_size > 10_000
-    bad = CliRunner().invoke(compare_fastsim, ["--normal-force", "70"])
-    assert bad.exit_code != 0 and "normal_force" in str(bad.exception)

@@ -1,0 +1,84 @@
+"""`vtcd study`: the paper's Section 4.1 study (Figures 6-11), one command per figure.
+
+The study itself (cases, ensembles, statistics, summaries) is :mod:`vtcd.studies.section41`;
+this module holds only the command-line options.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+from vtcd.studies.section41 import (FIGURES, NOMINAL_SAMPLES, RUN_IN, Settings, run_figure,
+                                    write_configs)
+
+
+def _options(f):
+    for opt in reversed([
+        click.option("--samples", type=click.IntRange(min=1), default=200, show_default=True,
+                     help="Samples per ensemble (the homogeneous reference uses at most "
+                          f"{NOMINAL_SAMPLES})."),
+        click.option("--length", type=click.FloatRange(min=1.0), default=500.0,
+                     show_default=True, help="Recorded line length (m); the probe is at its "
+                                             "middle."),
+        click.option("--workers", type=click.IntRange(min=1), default=1, show_default=True,
+                     help="Local worker processes per ensemble."),
+        click.option("--batch", type=click.IntRange(min=1), default=16, show_default=True,
+                     help="Samples per batch (and per Zarr chunk) of a new store."),
+        click.option("-o", "--output", type=click.Path(file_okay=False, path_type=Path),
+                     default=Path("results/section41"), show_default=True,
+                     help="Folder of the stores, figures and summaries."),
+        click.option("--resume", is_flag=True,
+                     help="Complete interrupted stores (complete ones are always reused)."),
+        click.option("--run-in", "run_in", type=click.FloatRange(min=0.0), default=RUN_IN,
+                     show_default=True, help="Line run before recording starts (m)."),
+    ]):
+        f = opt(f)
+    return f
+
+
+@click.group("study")
+def group():
+    """The paper's Section 4.1 study, one command per figure.
+
+    Each figure command runs the ensembles it needs into DIR/<case>.zarr (reusing complete
+    stores; --resume completes interrupted ones), then writes DIR/<figure>.png and a summary
+    DIR/<figure>.json / .md with the mean entropies, their differences, convergence counts and
+    CVs. `figure8` also writes Figure 9 (the lateral stiffness of one pad over the samples);
+    `all` runs every figure in turn. `configs` writes the cases' run configurations.
+    """
+
+
+def _make(name: str):
+    @click.command(name, help=f"Figure {name.removeprefix('figure')}: {FIGURES[name][2]}.")
+    @_options
+    def cmd(samples, length, workers, batch, output, resume, run_in):
+        run_figure(name, Settings(samples, length, workers, batch, output, resume,
+                                  echo=click.echo, run_in=run_in))
+
+    return cmd
+
+
+for _name in FIGURES:
+    group.add_command(_make(_name))
+
+
+@group.command("all")
+@_options
+def all_figures(samples, length, workers, batch, output, resume, run_in):
+    """Every figure in turn (6, 7, 8 with 9, 10, 11)."""
+    s = Settings(samples, length, workers, batch, output, resume, echo=click.echo,
+                 run_in=run_in)
+    for name in ("figure6", "figure7", "figure8", "figure10", "figure11"):
+        run_figure(name, s)
+
+
+@group.command("configs")
+@click.option("-o", "--output", type=click.Path(file_okay=False, path_type=Path),
+              default=Path("examples/section41"), show_default=True)
+@click.option("--length", type=click.FloatRange(min=1.0), default=500.0, show_default=True)
+def configs(output, length):
+    """Write the run configuration (TOML) of every case into a folder."""
+    for p in write_configs(output, length):
+        click.echo(str(p))
