@@ -415,13 +415,26 @@ def summarize(result) -> dict:
     }
 
 
-def open_store(path):
-    """Open a Zarr store (a directory or ``*.zarr``) or a netCDF file as an xarray Dataset."""
+def open_store(path, verify: bool = False):
+    """Open a Zarr store (a directory or ``*.zarr``) or a netCDF file as an xarray Dataset.
+
+    With `verify`, an ensemble store's samples are first checked against their checksums
+    (:func:`vtcd.ensemble.verify_store`) and a damaged store is an error naming its samples.
+    """
     import xarray as xr
 
     p = Path(path)
     if not p.exists():
         raise VtcdError(f"no such store or file: {p}")
-    if p.is_dir() or p.suffix == ".zarr":
-        return xr.open_zarr(p)
-    return xr.open_dataset(p)
+    if not (p.is_dir() or p.suffix == ".zarr"):
+        return xr.open_dataset(p)
+    ds = xr.open_zarr(p)
+    if verify and "sample_checksum" in ds:
+        from vtcd.ensemble.integrity import verify_store
+
+        damage = verify_store(p)
+        if damage:
+            ds.close()
+            raise VtcdError(f"{p} is damaged: {damage.describe()}; recompute them with "
+                            f"vtcd ensemble [CONFIG] --resume --repair -o {p}")
+    return ds

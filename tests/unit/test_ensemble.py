@@ -81,7 +81,7 @@ def assert_same_store(a, b):
                 np.testing.assert_array_equal(x[name].values, y[name].values, err_msg=name)
         for name in x.coords:
             np.testing.assert_array_equal(x[name].values, y[name].values, err_msg=name)
-        drop = {"created"}
+        drop = {"created", "store_id"}
         assert {k: v for k, v in x.attrs.items() if k not in drop} == \
             {k: v for k, v in y.attrs.items() if k not in drop}
 

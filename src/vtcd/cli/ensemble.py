@@ -74,6 +74,12 @@ def _stored_toml(text: str) -> None:
               help="Complete an existing store: compute only the samples not yet run.")
 @click.option("--retry-failed", is_flag=True,
               help="With --resume, also recompute samples whose run_status is > 0.")
+@click.option("--repair", is_flag=True,
+              help="With --resume, recompute the samples that fail their checksum or whose "
+                   "chunks are missing or unreadable (the whole chunk holding each).")
+@click.option("--force", is_flag=True,
+              help="With --resume, go on although an input file named by the configuration "
+                   "changed since the store was made (noted in the store).")
 @click.option("--overwrite", is_flag=True, help="Replace an existing store.")
 @click.option("--length", type=float, default=None,
               help="static: modelled track length (m), rounded up to whole slabs [default: "
@@ -85,15 +91,18 @@ def _stored_toml(text: str) -> None:
 @click.option("--no-progress", is_flag=True, help="No progress bar.")
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
 def group(config, n_samples, seed, output, kind, workers, scheduler, batch_size, resume,
-          retry_failed, overwrite, length, load, assignments, no_progress, as_json):
+          retry_failed, repair, force, overwrite, length, load, assignments, no_progress,
+          as_json):
     """Run N samples of random track properties and store every response in OUT.zarr.
 
     The configuration is that of `vtcd run` (default: the paper's case); the random keys are
-    its [random."group.key"] tables (DESIGN section 6), or --set random.pad.stiffness_z.cv=0.2
+    its [random."group.key"] tables, or --set random.pad.stiffness_z.cv=0.2
     (distribution normal unless set). Sample 0 with --seed S is `vtcd run --set run.seed=S`
     of the same configuration. Sample i is the same whatever --workers, --scheduler, --batch
     or --resume. Each finished batch is written at once; an interrupted run is completed with
-    --resume.
+    --resume, which first checks every stored sample against its checksum (--repair
+    recomputes damaged ones) and the input files against their stored SHA-256 (--force goes
+    on anyway). A lock file OUT.lock keeps a second process off the store.
     """
     from vtcd.config import read_config
     from vtcd.ensemble import (DynamicRunner, EnsembleSpec, make_runner, run_ensemble,
@@ -103,9 +112,11 @@ def group(config, n_samples, seed, output, kind, workers, scheduler, batch_size,
     if scheduler is not None and n_workers != 1:
         raise click.BadParameter("give --workers or --scheduler, not both",
                                  param_hint="--scheduler")
-    if retry_failed and not resume:
-        raise click.BadParameter("--retry-failed completes an existing store: add --resume",
-                                 param_hint="--retry-failed")
+    for flag, name in ((retry_failed, "--retry-failed"), (repair, "--repair"),
+                       (force, "--force")):
+        if flag and not resume:
+            raise click.BadParameter(f"{name} acts on an existing store: add --resume",
+                                     param_hint=name)
     if resume and overwrite:
         raise click.BadParameter("--resume keeps the store, --overwrite replaces it: choose one",
                                  param_hint="--overwrite")
@@ -145,14 +156,16 @@ def group(config, n_samples, seed, output, kind, workers, scheduler, batch_size,
         runner = make_runner(kind, cfg, list(assignments), **options)
     summary = run_ensemble(runner, spec, output, workers=n_workers,
                            scheduler_address=scheduler, resume=resume, overwrite=overwrite,
-                           retry_failed=retry_failed, progress=not no_progress and not as_json)
+                           retry_failed=retry_failed, repair=repair, force=force,
+                           progress=not no_progress and not as_json)
     d = summary.to_dict()
     if as_json:
         echo_json(d)
         return
     click.echo(f"{d['store']}: {d['n_samples']} samples, {d['n_ok']} ok, {d['n_failed']} "
                f"failed, {d['n_not_run']} not run; computed {d['n_computed']} in "
-               f"{d['wall_time_s']:.1f} s ({d['executor']})")
+               f"{d['wall_time_s']:.1f} s ({d['executor']})"
+               + (f"; repaired {d['n_repaired']}" if d["n_repaired"] else ""))
     if d["n_failed"]:
         click.echo("failed samples have run_status > 0 and a run_message; statistics skip them",
                    err=True)

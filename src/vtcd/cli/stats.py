@@ -71,7 +71,7 @@ def group(stores, variables, selects, labels, estimator, bandwidth, rtol, as_jso
     results: dict[str, dict] = {v: {} for v in variables}
     summary: dict[str, dict] = {v: {} for v in variables}
     for store, label in zip(stores, names):
-        ds = open_store(store)
+        ds = open_store(store, verify=True)
         for var in variables:
             res = response_statistics(ds, var, select=select, estimator=estimator, bandwidth=bw,
                                       rtol=rtol)

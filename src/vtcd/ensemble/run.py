@@ -19,8 +19,10 @@ from vtcd.ensemble.executors import (_BatchResult, _batches, _check_executor, _p
 from vtcd.ensemble.runners import Runner
 from vtcd.ensemble.spec import EnsembleSpec
 from vtcd.ensemble.status import STATUS_NOT_RUN
+from vtcd.ensemble.integrity import StoreDamaged, StoreLock, file_hashes, verify_store
 from vtcd.ensemble.store import (EnsembleSummary, _check_resume, _check_template,
-                                 _create_store, _is_store, _summary, _Writer)
+                                 _create_store, _draw, _is_store, _summary, _Writer,
+                                 note_forced_resume, write_fresh)
 from vtcd.errors import VtcdError
 
 
@@ -37,19 +39,26 @@ class EnsembleIncomplete(VtcdError):
 
 def run_ensemble(runner: Runner, spec: EnsembleSpec, store_path: str | Path, *,
                  workers: int = 1, scheduler_address: str | None = None, resume: bool = False,
-                 overwrite: bool = False, retry_failed: bool = False,
-                 progress: bool = True) -> EnsembleSummary:
+                 overwrite: bool = False, retry_failed: bool = False, repair: bool = False,
+                 force: bool = False, progress: bool = True) -> EnsembleSummary:
     """Run the ensemble of `spec` with `runner` into the Zarr store `store_path`.
 
     The store is created first with the whole ``sample`` dimension: every sample's drawn
-    fields, ``run_status`` = -1, the configuration text, the seed and the runner's options in
-    the attributes. Batches run in this process (``workers=1``), in `workers` spawned local
-    processes (BLAS / OpenMP / numba threads 1 each), or on the Dask cluster at
-    `scheduler_address`; each finished batch is written into its region at once, by this
-    process only. With ``resume=True`` an existing store is completed: only samples with
-    status -1 (and > 0 too with `retry_failed`) are computed, after checking that the seed,
-    samples, random keys and runner options are those of the store; without it an existing
-    store is an error unless `overwrite`.
+    fields, ``run_status`` = -1, the configuration text, the seed, the runner's options and the
+    SHA-256 of every input file in the attributes. Batches run in this process
+    (``workers=1``), in `workers` spawned local processes (BLAS / OpenMP / numba threads 1
+    each), or on the Dask cluster at `scheduler_address`; each finished batch is written into
+    its region at once, by this process only, with a checksum per sample. A lock file
+    ``<store>.lock`` keeps a second process off the store, and a store replaced under a
+    running ensemble stops it.
+
+    With ``resume=True`` an existing store is completed: only samples with status -1 (and > 0
+    too with `retry_failed`) are computed, after checking that the seed, samples, random keys,
+    runner options and input files are those of the store (`force` resumes although an input
+    file changed, noting it in the store) and that every finished sample still matches its
+    checksum: damaged samples are an error (:class:`StoreDamaged`) unless `repair`, which
+    recomputes every sample of a damaged chunk. Without `resume` an existing store is an error
+    unless `overwrite`.
 
     Local workers are spawned: a script that calls this must guard its entry point with
     ``if __name__ == "__main__":`` (as the ``vtcd`` command does).
@@ -65,46 +74,83 @@ def run_ensemble(runner: Runner, spec: EnsembleSpec, store_path: str | Path, *,
                         "describe(), field_points(key), template() and __call__(sample_indices, "
                         "fields) (see vtcd.ensemble.StaticRunner)")
     _check_executor(workers, scheduler_address)
+    if (repair or force) and not resume:
+        raise VtcdError("repair and force act on an existing store: add resume=True (--resume)")
     points = {k.key: runner.field_points(k.key) for k in spec.keys}
     template = runner.template()
     _check_template(template, spec, points)
-    t0 = time.perf_counter()
+    inputs = file_hashes(runner.input_files() if hasattr(runner, "input_files") else [])
+    with StoreLock(path):
+        t0 = time.perf_counter()
+        repaired = _prepare_store(path, spec, runner, template, points, inputs,
+                                  resume=resume, overwrite=overwrite, repair=repair, force=force)
+        computed, lost, how = _compute(path, spec, runner, template, points, workers,
+                                       scheduler_address, retry_failed, progress)
+        summary = _summary(path, spec.n_samples, computed, time.perf_counter() - t0, how,
+                           repaired)
+    if lost:
+        raise EnsembleIncomplete(
+            f"{len(lost)} batch(es) lost ({lost[0]}); {summary.n_samples - summary.n_not_run} "
+            f"samples are stored in {path}: run again with resume=True (--resume) to compute "
+            f"the {summary.n_not_run} not run", summary)
+    return summary
+
+
+def _prepare_store(path, spec, runner, template, points, inputs, *, resume, overwrite, repair,
+                   force) -> tuple[int, ...]:
+    """Create the store, or check an existing one for a resume (repairing it if asked);
+    returns the samples reset for recomputation by the repair."""
     exists = _is_store(path)
     if path.exists() and not exists:
         raise VtcdError(f"{path} exists and is not a Zarr store: choose another output path")
     if exists and not resume and not overwrite:
         raise VtcdError(f"{path} already exists: pass resume=True (--resume) to complete "
                         "it, overwrite=True (--overwrite) to replace it, or another path")
-    if exists and resume:
-        _check_resume(path, spec, runner, template, points)
-    else:
-        _create_store(path, spec, runner, template, points)
+    if not (exists and resume):
+        _create_store(path, spec, runner, template, points, inputs)
+        return ()
+    changed = _check_resume(path, spec, runner, template, points, inputs, force)
+    if changed:
+        note_forced_resume(path, changed, inputs)
+    damage = verify_store(path)
+    if damage and not repair:
+        raise StoreDamaged(f"{path} is damaged: {damage.describe()}; run again with "
+                           "repair=True (--repair) to recompute them", damage)
+    with xr.open_zarr(path) as ds:
+        chunk = int(ds["run_status"].encoding.get("chunks", (spec.batch_size,))[0])
+    starts = sorted({i - i % chunk for i in damage.samples})
+    for start in starts:
+        write_fresh(path, spec, template, points, start, min(start + chunk, spec.n_samples))
+    return tuple(i for s in starts for i in range(s, min(s + chunk, spec.n_samples)))
 
-    store = xr.open_zarr(path)
-    chunk = int(store["run_status"].encoding.get("chunks", (spec.batch_size,))[0])
-    status = store["run_status"].values
+
+def _compute(path, spec, runner, template, points, workers, scheduler_address, retry_failed,
+             progress) -> tuple[list[int], list[str], str]:
+    """Run the samples still to do; returns those computed, the batches lost and how."""
+    with xr.open_zarr(path) as store:
+        chunk = int(store["run_status"].encoding.get("chunks", (spec.batch_size,))[0])
+        status = store["run_status"].values
     todo = status == STATUS_NOT_RUN
     if retry_failed:
         todo |= status > 0
     batches = list(_batches(np.flatnonzero(todo), min(spec.batch_size, chunk), chunk))
-    names = [k.variable for k in spec.keys]
+    drawn: dict[int, dict] = {}
 
     def fields_of(idx: np.ndarray) -> dict[str, np.ndarray]:
-        sl = slice(int(idx[0]), int(idx[-1]) + 1)
-        return {k.key: np.asarray(store[v].isel(sample=sl).values)
-                for k, v in zip(spec.keys, names)}
+        drawn[int(idx[0])] = _draw(spec, points, idx)  # the draw is the store's, exactly
+        return drawn[int(idx[0])]
 
-    writer = _Writer(path, template)
+    writer = _Writer(path, spec, template, points)
     computed: list[int] = []
     lost: list[str] = []
-    n_todo = int(todo.sum())
-    with _progress(progress, n_todo, path.name) as advance:
+    with _progress(progress, int(todo.sum()), path.name) as advance:
         def handle(idx, res: _BatchResult | None, error: str | None = None):
+            fields = drawn.pop(int(idx[0]), None)
             if res is None:  # lost to the machinery: stays "not run"
                 lost.append(f"samples {idx[0]}-{idx[-1]}: {error}")
                 advance(len(idx), 0)
                 return
-            n_bad = writer.write(idx, res)
+            n_bad = writer.write(idx, res, fields if fields is not None else fields_of(idx))
             computed.extend(int(i) for i in idx)
             advance(len(idx), n_bad)
 
@@ -118,13 +164,4 @@ def run_ensemble(runner: Runner, spec: EnsembleSpec, store_path: str | Path, *,
             how = "this process"
             for idx in batches:
                 handle(idx, _run_batch(runner, idx, fields_of(idx)))
-    store.close()
-    summary = _summary(path, spec.n_samples, computed, time.perf_counter() - t0, how)
-    if lost:
-        raise EnsembleIncomplete(
-            f"{len(lost)} batch(es) lost ({lost[0]}); {summary.n_samples - summary.n_not_run} "
-            f"samples are stored in {path}: run again with resume=True (--resume) to compute "
-            f"the {summary.n_not_run} not run", summary)
-    return summary
-
-
+    return computed, lost, how

@@ -41,6 +41,8 @@ class Runner(Protocol):
     * ``template()``: one sample's outputs, as a Dataset without the sample dimension: its
       floating-point data variables (values ignored; dims, shapes, ``units``, ``long_name``
       used), the coordinates of their dimensions and attributes to store.
+    * optionally ``input_files()``: the files its configuration names; their SHA-256 is stored
+      and a resume refuses changed files.
     * ``__call__(sample_indices, fields)``: fields is {key: array (n, n_points)}; returns
       :func:`batch_dataset` -- every template variable with a leading ``sample`` dimension
       (coordinate = the sample indices) and ``run_status(sample)`` (0 ok, > 0 failed, with
@@ -127,6 +129,12 @@ class StaticRunner:
         if not m["layout"].rail_x[0] <= m["x"] <= m["layout"].rail_x[-1]:
             raise VtcdError(f"at={at!r} m lies outside the modelled track [0, "
                             f"{m['layout'].length:g}] m")
+
+    def input_files(self) -> list[Path]:
+        """The files the configuration and the ``--set`` items name (hashed in the store)."""
+        from vtcd.ensemble.integrity import input_files
+
+        return input_files({**self.config, "_track_assignments": self.assignments})
 
     def __getstate__(self):  # the model is rebuilt in each worker (it holds closures)
         state = dict(self.__dict__)
@@ -283,6 +291,12 @@ class DynamicRunner:
             cfg = merged_config(p, list(assignments))
         cfg["_dir"] = str(base_dir)
         return cls(cfg)
+
+    def input_files(self) -> list[Path]:
+        """The files the run configuration names (hashed in the store)."""
+        from vtcd.ensemble.integrity import input_files
+
+        return input_files(self.config)
 
     def __getstate__(self):  # the simulation is rebuilt in each worker
         state = dict(self.__dict__)

@@ -14,6 +14,7 @@ import datetime as _dt
 import json
 import os
 import shutil
+import uuid
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -23,6 +24,7 @@ import numpy as np
 import xarray as xr
 
 from vtcd import __version__
+from vtcd.ensemble.integrity import CHECKSUM_VAR, StoreIdentity, changed_inputs, sample_checksums
 from vtcd.ensemble.spec import EnsembleSpec, FieldPoints, draw_fields
 from vtcd.ensemble.status import (MESSAGE_CHARS, RESERVED, STATUS_BATCH_ERROR, STATUS_NOT_RUN,
                                   STATUS_OK, _clip, _plain, status_attrs, status_line)
@@ -32,7 +34,7 @@ if TYPE_CHECKING:
     from vtcd.ensemble.executors import _BatchResult
     from vtcd.ensemble.runners import Runner
 
-STORE_FORMAT = 1  # layout version of an ensemble store (attribute vtcd_ensemble_format)
+STORE_FORMAT = 2  # layout version of an ensemble store (attribute vtcd_ensemble_format)
 
 
 @dataclass(frozen=True)
@@ -47,18 +49,26 @@ class EnsembleSummary:
     n_not_run: int
     wall_time: float  # s, this call
     executor: str
+    repaired: tuple[int, ...] = ()  # the samples a repair reset and recomputed
 
     def to_dict(self) -> dict:
         return {"store": str(self.store), "n_samples": self.n_samples,
                 "n_computed": len(self.computed), "n_ok": self.n_ok,
                 "n_failed": self.n_failed, "n_not_run": self.n_not_run,
-                "wall_time_s": self.wall_time, "executor": self.executor}
+                "wall_time_s": self.wall_time, "executor": self.executor,
+                "n_repaired": len(self.repaired)}
 
 
 def _zarr_kwargs() -> dict:
     import zarr
 
     return {"zarr_format": 2} if int(zarr.__version__.split(".")[0]) >= 3 else {}
+
+
+def _write_kwargs() -> dict:
+    """Every chunk is written, even one equal to the fill value (an all-ok run_status chunk
+    is all zeros), so that a missing chunk file always means damage."""
+    return {**_zarr_kwargs(), "write_empty_chunks": True}
 
 
 def _is_store(path: Path) -> bool:
@@ -87,7 +97,13 @@ def _check_template(template: xr.Dataset, spec: EnsembleSpec, points: Mapping) -
                             f"the runner's outputs have {template.sizes[fp.dim]}")
 
 
-def _store_attrs(spec: EnsembleSpec, runner: Runner, template: xr.Dataset) -> dict:
+def checksum_covers(spec: EnsembleSpec, template: xr.Dataset) -> list[str]:
+    """The variables a sample's checksum covers: its fields, then the runner's outputs."""
+    return [k.variable for k in spec.keys] + [str(n) for n in template.data_vars]
+
+
+def _store_attrs(spec: EnsembleSpec, runner: Runner, template: xr.Dataset,
+                 inputs: Mapping[str, str]) -> dict:
     attrs = {k: v for k, v in template.attrs.items()}
     attrs.update({
         "title": template.attrs.get("title", f"vtcd {runner.kind} ensemble"),
@@ -104,13 +120,19 @@ def _store_attrs(spec: EnsembleSpec, runner: Runner, template: xr.Dataset) -> di
         "sample_generator": "sample i draws from numpy.random.default_rng(SeedSequence(seed, "
                             "spawn_key=(i,))), its random keys in the order of random_keys",
         "run_status_codes": status_line(),
+        "input_files": json.dumps(dict(inputs), sort_keys=True),
+        "checksum_covers": json.dumps(checksum_covers(spec, template)),
+        "sample_checksum": "first 8 bytes (big-endian uint64) of the SHA-256 of run_status "
+                           "(int16) and each variable of checksum_covers in turn (its dtype "
+                           "name, then the sample's C-order bytes)",
+        "store_id": uuid.uuid4().hex,
         "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
     })
     return attrs
 
 
 def _create_store(path: Path, spec: EnsembleSpec, runner: Runner, template: xr.Dataset,
-                  points: Mapping[str, FieldPoints]) -> None:
+                  points: Mapping[str, FieldPoints], inputs: Mapping[str, str]) -> None:
     """Write the full store into a temporary directory, then move it into place (replacing
     an existing store only once the new one is complete)."""
     import dask.array as da
@@ -157,20 +179,16 @@ def _create_store(path: Path, spec: EnsembleSpec, runner: Runner, template: xr.D
     data["run_time"] = (("sample",), np.full(n, np.nan),
                         {"units": "s", "long_name": "wall time of the sample's batch divided by "
                          "its number of samples"})
-    for name in ("run_status", "run_message", "run_time"):
+    data[CHECKSUM_VAR] = (("sample",), np.zeros(n, dtype=np.uint64),
+                          {"long_name": "checksum of the sample's fields and outputs",
+                           "units": "1"})
+    for name in ("run_status", "run_message", "run_time", CHECKSUM_VAR):
         encoding[name] = {"chunks": (b,)}
-    ds = xr.Dataset(data, coords=coords, attrs=_store_attrs(spec, runner, template))
-    kw = _zarr_kwargs()
+    ds = xr.Dataset(data, coords=coords, attrs=_store_attrs(spec, runner, template, inputs))
+    kw = _write_kwargs()
     ds.to_zarr(tmp, mode="w", compute=False, consolidated=True, encoding=encoding, **kw)
-    step = {k.key: points[k.key] for k in spec.keys}
     for start in range(0, n, b):
-        idx = np.arange(start, min(start + b, n))
-        f = draw_fields(spec, {k: p.n_points for k, p in step.items()},
-                        {k: p.spacing for k, p in step.items()}, idx)
-        part = xr.Dataset({k.variable: (("sample", points[k.key].dim), f[k.key])
-                           for k in spec.keys})
-        part.to_zarr(tmp, region={"sample": slice(start, start + idx.size)}, consolidated=False,
-                     **kw)
+        write_fresh(tmp, spec, template, points, start, min(start + b, n), outputs=False)
     ds[["run_status", "run_message", "run_time"]].drop_vars("sample").to_zarr(
         tmp, region={"sample": slice(0, n)}, consolidated=False, **kw)
     if path.exists():
@@ -178,8 +196,45 @@ def _create_store(path: Path, spec: EnsembleSpec, runner: Runner, template: xr.D
     os.replace(tmp, path)
 
 
+def write_fresh(path: Path, spec: EnsembleSpec, template: xr.Dataset,
+                points: Mapping[str, FieldPoints], start: int, stop: int, *,
+                outputs: bool = True) -> None:
+    """Write samples start..stop-1 as "not run": freshly drawn fields and their checksums,
+    and with `outputs` also NaN outputs and the status, message and time of a sample not run
+    (a whole-chunk region, so a corrupt chunk is replaced without being read)."""
+    idx = np.arange(start, stop)
+    fields = _draw(spec, points, idx)
+    blank = {name: np.full((idx.size,) + v.shape, np.nan, dtype=v.dtype)
+             for name, v in template.data_vars.items()}
+    data = {k.variable: (("sample", points[k.key].dim), fields[k.key]) for k in spec.keys}
+    if outputs:
+        data.update({name: (("sample",) + v.dims, blank[name])
+                     for name, v in template.data_vars.items()})
+    region = {"sample": slice(start, stop)}
+    kw = _write_kwargs()
+    xr.Dataset(data).to_zarr(path, region=region, consolidated=False, **kw)
+    check = sample_checksums([np.full(idx.size, STATUS_NOT_RUN, np.int16)]
+                             + [fields[k.key] for k in spec.keys] + list(blank.values()))
+    xr.Dataset({CHECKSUM_VAR: (("sample",), check)}).to_zarr(path, region=region,
+                                                               consolidated=False, **kw)
+    if outputs:
+        xr.Dataset({"run_status": (("sample",), np.full(idx.size, STATUS_NOT_RUN, np.int16)),
+                    "run_message": (("sample",), np.full(idx.size, "",
+                                                         dtype=f"<U{MESSAGE_CHARS}")),
+                    "run_time": (("sample",), np.full(idx.size, np.nan))}).to_zarr(
+            path, region=region, consolidated=False, **kw)
+
+
+def _draw(spec: EnsembleSpec, points: Mapping[str, FieldPoints], idx) -> dict[str, np.ndarray]:
+    return draw_fields(spec, {k.key: points[k.key].n_points for k in spec.keys},
+                       {k.key: points[k.key].spacing for k in spec.keys}, idx)
+
+
 def _check_resume(path: Path, spec: EnsembleSpec, runner: Runner, template: xr.Dataset,
-                  points: Mapping[str, FieldPoints]) -> None:
+                  points: Mapping[str, FieldPoints], inputs: Mapping[str, str],
+                  force: bool = False) -> list[str]:
+    """Refuse to resume a store made from other inputs; returns the input files that changed
+    (only with `force`, which resumes anyway)."""
     with xr.open_zarr(path) as ds:
         a = ds.attrs
         if a.get("vtcd_ensemble_format") != STORE_FORMAT:
@@ -207,26 +262,49 @@ def _check_resume(path: Path, spec: EnsembleSpec, runner: Runner, template: xr.D
                 raise VtcdError(f"cannot resume {path}: its field of {k.key} has "
                                 f"{ds[k.variable].shape[1]} points, the runner needs "
                                 f"{points[k.key].n_points}; write a new store")
+        changed = changed_inputs(json.loads(a.get("input_files", "{}")), inputs)
+    if changed and not force:
+        more = f" (and {len(changed) - 1} more)" if len(changed) > 1 else ""
+        raise VtcdError(f"cannot resume {path}: an input file differs from the one the store "
+                        f"was made from: {changed[0]}{more}; restore it, write a new store, or "
+                        "pass force=True (--force) to mix the two inputs in one store")
+    return changed
 
 
 class _Writer:
-    """Writes one batch into its region: the outputs first, then run_status (the commit)."""
+    """Writes one batch into its region: its fields and outputs, then their checksums, then
+    run_status (the commit), after checking that the store is still the one it started on."""
 
-    def __init__(self, path: Path, template: xr.Dataset):
+    def __init__(self, path: Path, spec: EnsembleSpec, template: xr.Dataset,
+                 points: Mapping[str, FieldPoints]):
         self.path = path
+        self.spec = spec
         self.template = template
-        self.kw = _zarr_kwargs()
+        self.points = points
+        self.identity = StoreIdentity.of(path)
+        self.kw = _write_kwargs()
 
-    def write(self, idx: np.ndarray, res: _BatchResult) -> int:
+    def write(self, idx: np.ndarray, res: _BatchResult, fields: Mapping[str, np.ndarray]) -> int:
         n = idx.size
         region = {"sample": slice(int(idx[0]), int(idx[-1]) + 1)}
         per_sample = np.full(n, res.elapsed / max(n, 1))
         if res.dataset is None:
             status = np.full(n, STATUS_BATCH_ERROR, dtype=np.int16)
             message = np.full(n, _clip(f"batch failed: {res.error}"), dtype=f"<U{MESSAGE_CHARS}")
+            out = {name: np.full((n,) + v.shape, np.nan, dtype=v.dtype)
+                   for name, v in self.template.data_vars.items()}
         else:
             out, status, message = self._conform(idx, res.dataset)
-            out.to_zarr(self.path, region=region, consolidated=False, **self.kw)
+        data = {k.variable: (("sample", self.points[k.key].dim),
+                             np.asarray(fields[k.key], dtype=float)) for k in self.spec.keys}
+        data.update({name: (("sample",) + v.dims, out[name])
+                     for name, v in self.template.data_vars.items()})
+        check = sample_checksums([status] + [data[name][1] for name in
+                                             checksum_covers(self.spec, self.template)])
+        self.identity.check()
+        xr.Dataset(data).to_zarr(self.path, region=region, consolidated=False, **self.kw)
+        xr.Dataset({CHECKSUM_VAR: (("sample",), check)}).to_zarr(
+            self.path, region=region, consolidated=False, **self.kw)
         xr.Dataset({"run_status": (("sample",), status),
                     "run_message": (("sample",), message),
                     "run_time": (("sample",), per_sample)}).to_zarr(
@@ -255,22 +333,35 @@ class _Writer:
             if name not in ds or ds[name].dims != want or ds[name].shape[1:] != var.shape:
                 raise VtcdError(f"the runner's {name!r} must have dims {want} and shape "
                                 f"{(idx.size,) + var.shape}")
-            data[name] = (want, np.asarray(ds[name].values, dtype=var.dtype))
+            data[name] = np.asarray(ds[name].values, dtype=var.dtype)
         status = np.asarray(ds["run_status"].values, dtype=np.int16)
         if np.any(status < 0):
             raise VtcdError("the runner set run_status < 0 (reserved for 'not run'): use 0 "
                             "for ok and > 0 for a failure")
         msgs = ds["run_message"].values if "run_message" in ds else [""] * idx.size
         message = np.array([_clip(str(m)) for m in msgs], dtype=f"<U{MESSAGE_CHARS}")
-        return xr.Dataset(data), status, message
+        return data, status, message
 
 
-def _summary(path, n_samples, computed, wall, how) -> EnsembleSummary:
+def note_forced_resume(path: Path, changed: list[str], inputs: Mapping[str, str]) -> None:
+    """Record in the store that it was resumed with changed input files (and their new hashes)."""
+    import zarr
+
+    group = zarr.open_group(str(path), mode="r+", **_zarr_kwargs())
+    notes = json.loads(group.attrs.get("forced_resumes", "[]"))
+    notes.append({"when": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+                  "changed_inputs": changed})
+    group.attrs.update({"forced_resumes": json.dumps(notes),
+                        "input_files": json.dumps(dict(inputs), sort_keys=True)})
+    zarr.consolidate_metadata(str(path))
+
+
+def _summary(path, n_samples, computed, wall, how, repaired=()) -> EnsembleSummary:
     with xr.open_zarr(path) as ds:
         status = ds["run_status"].values
     return EnsembleSummary(path, int(n_samples), tuple(computed), int((status == 0).sum()),
                            int((status > 0).sum()), int((status == STATUS_NOT_RUN).sum()),
-                           float(wall), how)
+                           float(wall), how, tuple(repaired))
 
 
 
