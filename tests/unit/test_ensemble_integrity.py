@@ -13,6 +13,7 @@ import pytest
 import xarray as xr
 
 from vtcd import ensemble as E
+from vtcd.config import RunConfig
 from vtcd.ensemble.integrity import StoreLock, input_files, lock_path, verify_store
 from vtcd.errors import VtcdError
 
@@ -70,7 +71,8 @@ def same_values(a, b):
 def test_a_changed_input_file_refuses_resume_and_force_records_it(tmp_path):
     csv = tmp_path / "cam.csv"
     np.savetxt(csv, np.full(20, 2.4e8), delimiter=",")
-    cfg = {"random": RANDOM, "track": {"cam.stiffness_z": "cam.csv"}, "_dir": str(tmp_path)}
+    cfg = RunConfig.from_mapping({"random": RANDOM, "track": {"cam.stiffness_z": "cam.csv"}},
+                                 tmp_path)
     runner = Interrupting(cfg, length=LENGTH)
     assert runner.input_files() == [csv.resolve()]
     runner.stop_on = 2
@@ -95,9 +97,11 @@ def test_input_files_follow_toml_files_and_set_items(tmp_path):
     (tmp_path / "track.toml").write_text('kind = "track"\nbase = "seed-paper-slab-track"\n'
                                          '[pad]\ndamping_z = "pads.csv"\n')
     (tmp_path / "irr.csv").write_text("x,z\n")
-    cfg = {"track": {"set": "track.toml"}, "irregularity": {"file": "irr.csv"},
-           "random": {"pad.stiffness_z": {"distribution": "normal"}}, "_dir": str(tmp_path),
-           "_track_assignments": [f'pad.stiffness_y="{tmp_path / "pads.csv"}"']}
+    cfg = RunConfig.from_mapping({"track": {"set": "track.toml"},
+                                  "irregularity": {"file": "irr.csv"},
+                                  "random": {"pad.stiffness_z": {"distribution": "normal"}}},
+                                 tmp_path)
+    cfg = cfg.with_assignments([f'pad.stiffness_y="{tmp_path / "pads.csv"}"'])
     found = {p.name for p in input_files(cfg)}
     assert found == {"track.toml", "pads.csv", "irr.csv"}  # "normal" is no file
 

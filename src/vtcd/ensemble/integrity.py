@@ -56,21 +56,20 @@ class StoreLocked(VtcdError):
 # --------------------------------------------------------------------------------------------
 
 
-def input_files(config: Mapping | None) -> list[Path]:
-    """The existing files a run configuration names, resolved, without repeats.
+def input_files(config) -> list[Path]:
+    """The existing files a run configuration (a :class:`vtcd.config.RunConfig`) names,
+    resolved, without repeats.
 
-    Every string value of its tables (and of ``--set`` items kept in ``_track_assignments`` /
-    ``_vehicle_assignments``) that names an existing file, as given or relative to the
-    configuration's folder ``_dir``; a named TOML file's own string values are followed too
-    (relative to that file), so a track set's per-pad CSVs count.
+    Every string value of its tables that names an existing file, as given or relative to the
+    configuration's folder; a named TOML file's own string values are followed too (relative
+    to that file), so a track set's per-pad CSVs count. Strings that name no file (a built-in
+    set, a distribution) are not inputs.
     """
-    config = dict(config or {})
-    base = config.get("_dir")
+    if config is None:
+        return []
+    base = getattr(config, "base_dir", None)
     found: dict[Path, None] = {}
-    strings = list(_strings({k: v for k, v in config.items() if not k.startswith("_")}))
-    for key in ("_track_assignments", "_vehicle_assignments"):
-        strings += [str(a).partition("=")[2].strip().strip("\"'") for a in config.get(key, ())]
-    for text in strings:
+    for text in _strings(config.to_mapping()):
         for path in _candidates(text, base):
             _add_file(path, found, depth=0)
     return list(found)

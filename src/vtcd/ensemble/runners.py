@@ -108,7 +108,7 @@ class StaticRunner:
         "support_reaction_z": ((), "N", "total vertical CAM reaction"),
     }
 
-    def __init__(self, config: Mapping | None = None, assignments: Sequence[str] = (), *,
+    def __init__(self, config=None, assignments: Sequence[str] = (), *,
                  length: float = 32.5, load: float = 70e3, at: float | None = None,
                  rails: str = "both", rail_elements_per_bay: int = 2):
         if not (isinstance(length, (int, float)) and math.isfinite(length) and length > 0):
@@ -134,7 +134,7 @@ class StaticRunner:
         """The files the configuration and the ``--set`` items name (hashed in the store)."""
         from vtcd.ensemble.integrity import input_files
 
-        return input_files({**self.config, "_track_assignments": self.assignments})
+        return input_files(self.config)
 
     def __getstate__(self):  # the model is rebuilt in each worker (it holds closures)
         state = dict(self.__dict__)
@@ -143,11 +143,10 @@ class StaticRunner:
 
     def _build(self) -> dict:
         if self._model is None:
-            from vtcd.config import track_parameters
             from vtcd.track import TrackMesh, n_slabs_for_length
             from vtcd.track.layout import TrackLayout
 
-            params = track_parameters(self.config, list(self.assignments))
+            params = self.config.track_parameters()
             mesh = TrackMesh(rail_elements_per_bay=self.rail_elements_per_bay)
             n_slabs = n_slabs_for_length(params, self.length)
             layout = TrackLayout(params, n_slabs, mesh)
@@ -234,13 +233,15 @@ class StaticRunner:
 
 
 class DynamicRunner:
-    """The coupled time-domain run (:class:`vtcd.simulation.Simulation`) of every sample.
+    """The coupled time-domain run of every sample, through the run pipeline of ``vtcd run``.
 
-    The run configuration is the one of ``vtcd run``: `config_path` is a TOML
-    file or None for the defaults (the paper's case), `assignments` the ``--set`` items, merged
-    by :func:`vtcd.runconfig.merged_config`. The simulation is built once per process, when
-    first needed (a worker builds its own: the runner pickles as its configuration only), and
-    each batch runs through ``Simulation.run`` as one set of columns of the compiled kernel.
+    The run configuration is the one of ``vtcd run``: `config_path` is a TOML file, a
+    :class:`vtcd.config.RunConfig` or None for the defaults (the paper's case), `assignments`
+    the ``--set`` items. The model is built once per process, when first needed, as a
+    :class:`vtcd.pipeline.BuiltRun` (a worker builds its own: the runner pickles as its
+    configuration only), and each batch runs through :meth:`~vtcd.pipeline.BuiltRun.run` as one
+    set of columns of the compiled kernel, with the batch's fields from the store (and the
+    configuration's fixed per-pad values).
 
     The random keys are pad and CAM keys (``pad.stiffness_z/y``, ``pad.damping_z/y``,
     ``cam.stiffness_z/y``, ``cam.damping_z/y``), one value per pad station of the whole line,
@@ -256,22 +257,15 @@ class DynamicRunner:
     kind = "dynamic"
 
     def __init__(self, config_path=None, assignments: Sequence[str] = ()):
-        from vtcd.runconfig import merged_config
+        from vtcd.config import RunConfig, as_config
 
         self.assignments = tuple(str(a) for a in assignments)
         if isinstance(config_path, Mapping):
-            if "_track_assignments" not in config_path:
-                raise VtcdError("the dynamic runner takes the path of a run configuration "
-                                "(or None for the defaults), or a configuration merged by "
-                                "vtcd.runconfig.merged_config; got a plain mapping")
-            if self.assignments:
-                raise VtcdError("a merged configuration already holds its --set items: give "
-                                "assignments to vtcd.runconfig.merged_config instead")
-            self.config = copy.deepcopy(dict(config_path))
-            self.config_path = None
-        else:
-            self.config_path = None if config_path is None else str(config_path)
-            self.config = merged_config(config_path, list(self.assignments))
+            raise VtcdError("the dynamic runner takes the path of a run configuration, a "
+                            "vtcd.config.RunConfig or None for the defaults; got a plain mapping")
+        self.config_path = (None if config_path is None or isinstance(config_path, RunConfig)
+                            else str(config_path))
+        self.config = as_config(config_path, self.assignments)
         self._prep = None
         self._template = None
         self._prepared()  # validate here, in the calling process
@@ -281,16 +275,10 @@ class DynamicRunner:
                   base_dir: str | Path = ".") -> DynamicRunner:
         """The runner of a configuration given as TOML text (e.g. a store's ``config_text``);
         relative file names in it are taken from `base_dir`."""
-        import tempfile
+        from vtcd.config import RunConfig
 
-        from vtcd.runconfig import merged_config
-
-        with tempfile.TemporaryDirectory() as tmp:
-            p = Path(tmp) / "run.toml"
-            p.write_text(text)
-            cfg = merged_config(p, list(assignments))
-        cfg["_dir"] = str(base_dir)
-        return cls(cfg)
+        return cls(RunConfig.from_text(text, base_dir, list(assignments),
+                                       origin="stored configuration"))
 
     def input_files(self) -> list[Path]:
         """The files the run configuration names (hashed in the store)."""
@@ -305,36 +293,32 @@ class DynamicRunner:
         return state
 
     def _prepared(self):
+        """This process's :class:`vtcd.pipeline.BuiltRun`."""
         if self._prep is None:
-            from vtcd.runconfig import build
+            from vtcd.pipeline import build
 
-            self._prep = build(copy.deepcopy(self.config))
+            self._prep = build(self.config)
         return self._prep
 
     @property
     def simulation(self):
-        """The built :class:`vtcd.simulation.Simulation` (this process's)."""
+        """The built simulation (this process's)."""
         return self._prepared().simulation
 
     def spec(self, n_samples: int, seed: int | None = None, batch_size: int = 8,
              config_text: str | None = None) -> EnsembleSpec:
         """The ensemble of this configuration's random keys, drawn as
-        :func:`vtcd.ensemble.spec.draw_run_fields` draws them for ``vtcd run``.
+        :meth:`vtcd.pipeline.BuiltRun.random_fields` draws them for ``vtcd run``.
 
         `seed` defaults to ``run.seed``, which also seeds the irregularity; to change both,
         give ``run.seed=S`` in the runner's assignments (as ``vtcd ensemble --seed S`` does)."""
-        from vtcd.runconfig import config_text as effective_text
-
         cfg = self.config
         return EnsembleSpec.from_config(
-            cfg, n_samples, cfg.get("run", {}).get("seed", 1) if seed is None else seed,
-            batch_size, cfg.get("_track_assignments", ()),
-            config_text=effective_text(cfg) if config_text is None else config_text)
+            cfg, n_samples, cfg.run.seed if seed is None else seed, batch_size,
+            config_text=cfg.to_toml() if config_text is None else config_text)
 
     def describe(self) -> dict:
-        from vtcd.runconfig import config_text
-
-        return {"kind": self.kind, "config": config_text(self.config)}
+        return {"kind": self.kind, "config": self.config.to_toml()}
 
     def field_points(self, key: str) -> FieldPoints:
         from vtcd.track.window import GROUP_KEYS
@@ -342,10 +326,10 @@ class DynamicRunner:
         if key not in GROUP_KEYS:
             raise VtcdError(f"the dynamic runner cannot make {key} random per sample: use a "
                             f"pad or CAM key ({', '.join(GROUP_KEYS)})")
-        prep = self._prepared()
-        sim = prep.simulation
+        built = self._prepared()
+        sim = built.simulation
         return FieldPoints(sim.n_line_pads, float(sim.params["pad.spacing"]), "pad", "x_pad",
-                           np.asarray(sim.line_pad_x, dtype=float) - prep.x_offset)
+                           built.line_pad_x)
 
     def template(self) -> xr.Dataset:
         """One sample's outputs: those of a run of one record-interval (NaN), on the ``time``
@@ -355,15 +339,13 @@ class DynamicRunner:
         return self._template
 
     def _make_template(self) -> xr.Dataset:
-        from vtcd.runconfig import config_text
-
-        prep = self._prepared()
-        sim = prep.simulation
+        built = self._prepared()
+        sim = built.simulation
         short = copy.copy(sim)  # the same model, recording from the first step, for one record
         short.n_run_in, short.n_steps = 0, max(1, int(sim.settings.record_every))
-        ds = self._user(short.run(None, n_samples=1).isel(sample=0, drop=True))
+        ds = built.finish(short.run(None, n_samples=1).isel(sample=0, drop=True))
         times = np.asarray(sim.record_times(), dtype=float)
-        skip = {"run_status"} | {k.replace(".", "_") for k in self.config.get("random", {})}
+        skip = {"run_status"} | {t.key.replace(".", "_") for t in self.config.random}
         data = {}
         for name, var in ds.data_vars.items():
             if name in skip or "sample" in var.dims:
@@ -376,14 +358,8 @@ class DynamicRunner:
                                                                    "long_name": "time"})
         attrs = {k: v for k, v in ds.attrs.items() if k not in ("wall_time_s", "seed")}
         attrs.update(title="vehicle-slab-track coupled simulation, per random-track sample",
-                     config=config_text(self.config))
+                     config=self.config.to_toml())
         return xr.Dataset(data, coords=coords, attrs=attrs)
-
-    def _user(self, ds: xr.Dataset) -> xr.Dataset:
-        """A run's Dataset in the user's line coordinates (as ``vtcd run`` writes it)."""
-        from vtcd.runconfig import finish
-
-        return finish(ds, self._prepared(), "", 0.0)
 
     def __call__(self, sample_indices, fields: Mapping[str, np.ndarray]) -> xr.Dataset:
         idx = _indices(sample_indices)
@@ -392,7 +368,9 @@ class DynamicRunner:
                   for name, v in tmpl.data_vars.items()}
         status = np.zeros(idx.size, dtype=np.int16)
         messages = [""] * idx.size
-        given = {k: np.asarray(v, dtype=float) for k, v in fields.items()}
+        given = {key: np.repeat(values[None], idx.size, axis=0)
+                 for key, values in self._prepared().fixed_fields.items()}
+        given.update({k: np.asarray(v, dtype=float) for k, v in fields.items()})
         self._run_part(np.arange(idx.size), idx, given, tmpl, arrays, status, messages)
         return batch_dataset(tmpl, idx, arrays, status, messages)
 
@@ -401,9 +379,7 @@ class DynamicRunner:
 
         The simulation stops the whole set when one sample diverges: the flagged samples are
         failed, the others run again without them (halving the set when none is flagged)."""
-        sim = self._prepared().simulation
-        ds = self._user(sim.run({k: v[pos] for k, v in fields.items()} or None,
-                                n_samples=pos.size, sample_ids=idx[pos]))
+        ds = self._prepared().run(idx[pos], fields={k: v[pos] for k, v in fields.items()})
         n_time = tmpl.sizes["time"]
         complete = ds.sizes["time"] == n_time
         if complete and not np.allclose(ds["time"].values, tmpl["time"].values, rtol=0,

@@ -56,7 +56,6 @@ SEED = 1
 CV = 0.2
 SPEED = 300 / 3.6
 HIGH_FACTOR = 2.0  # the log-normal lateral case's mean, x the nominal pad.stiffness_y
-TRACK_SET = "seed-paper-slab-track"  # the run configuration's default track, used by every case
 STUDY_KEYS = ("pad.stiffness_z", "pad.stiffness_y", "cam.stiffness_z")
 NOMINAL_CV = 1.0e-6  # the homogeneous reference: a field with (almost) no variation
 NOMINAL_SAMPLES = 8
@@ -84,12 +83,13 @@ class Case:
     note: str = ""
 
 
-def nominal_values(track_set: str = TRACK_SET) -> dict[str, float]:
-    """The nominal value (N/m) of each key the study makes random, from the track parameter set
-    (the mean of every case that gives none)."""
-    from vtcd.params import load_set
+def nominal_values() -> dict[str, float]:
+    """The nominal value (N/m) of each key the study makes random: that of the track parameter
+    set the cases run on (the run configuration's default track, since no case names one);
+    the mean of every case that gives none."""
+    from vtcd.config import RunConfig
 
-    params = load_set(track_set)
+    params = RunConfig().track_parameters()
     return {key: float(params[key]) for key in STUDY_KEYS}
 
 
