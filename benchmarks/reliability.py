@@ -54,9 +54,16 @@ def vtcd(*args, cwd: Path, timeout: float = 300, env=None) -> subprocess.Complet
                           capture_output=True, text=True, timeout=timeout, env=env)
 
 
+WORK = [""]  # the temporary folder, written as DIR in the report
+
+
 def first_line(res: subprocess.CompletedProcess) -> str:
-    text = (res.stderr or res.stdout).strip()
+    text = _plain((res.stderr or res.stdout).strip())
     return text.splitlines()[0][:160] if text else ""
+
+
+def _plain(text: str) -> str:
+    return text.replace(WORK[0], "DIR") if WORK[0] else text
 
 
 def one_line_error(res, *needles) -> Outcome:
@@ -65,6 +72,15 @@ def one_line_error(res, *needles) -> Outcome:
     ok = (res.returncode != 0 and "Traceback" not in msg and len(msg.splitlines()) == 1
           and all(n in msg for n in needles))
     return Outcome(f"exit {res.returncode}: {first_line(res)}", ok)
+
+
+def usage_error(res, *needles) -> Outcome:
+    """Refused by the option parser: exit status 2, its 'Error:' line naming `needles`."""
+    msg = _plain(res.stderr.strip())
+    last = msg.splitlines()[-1] if msg else ""
+    ok = (res.returncode == 2 and "Traceback" not in msg and last.startswith("Error:")
+          and all(n in last for n in needles))
+    return Outcome(f"exit {res.returncode}: {last[:150]}", ok)
 
 
 def same_store(a: Path, b: Path) -> bool:
@@ -104,12 +120,16 @@ def damaged_store_case(damage, where: str):
         store = s.copy(f"damaged-{damage.__name__}.zarr")
         damage(store)
         resume = s.ensemble(store, "--resume")
-        stats = vtcd("stats", store, "-v", "pad_force_z_max", cwd=s.root)
+        stats = vtcd("stats", store, "--var", "pad_force_z_max", cwd=s.root)
         repair = s.ensemble(store, "--resume", "--repair")
-        ok = (one_line_error(resume, where).ok and one_line_error(stats, "damaged").ok
-              and repair.returncode == 0 and same_store(s.reference, store))
-        return Outcome(f"resume: {first_line(resume)[-90:]} / repair: exit {repair.returncode}, "
-                       f"{'identical to' if ok else 'differs from'} the reference", ok)
+        refused, stats_refused = one_line_error(resume, where), one_line_error(stats, "damaged")
+        same = repair.returncode == 0 and same_store(s.reference, store)
+        msg = _plain(resume.stderr.strip())
+        found = msg[msg.find(" is damaged: ") + 13:msg.find("; run again")]
+        return Outcome(f"resume refused{'' if refused.ok else ' (NOT as expected)'}: {found}; "
+                       f"stats {'refused' if stats_refused.ok else 'NOT refused'}; repair: exit "
+                       f"{repair.returncode}, {'identical to' if same else 'differs from'} the "
+                       "reference", refused.ok and stats_refused.ok and same)
     return run
 
 
@@ -242,7 +262,7 @@ def replaced_store(s: Stores) -> Outcome:
     shutil.rmtree(store)
     shutil.copytree(s.reference, store)  # someone puts another store in its place
     rc = first.wait(timeout=300)
-    err = first.stderr.read().strip().splitlines()
+    err = _plain(first.stderr.read().strip()).splitlines()
     last = err[-1] if err else ""
     ok = rc != 0 and "removed or replaced" in last and same_store(s.reference, store)
     return Outcome(f"exit {rc}: {last[-110:]}", ok)
@@ -270,7 +290,7 @@ def kill_and_resume(s: Stores) -> Outcome:
 def output_is_a_file(s: Stores) -> Outcome:
     path = s.root / "a-file.zarr"
     path.write_text("not a store")
-    return one_line_error(s.ensemble(path), "not a Zarr store")
+    return usage_error(s.ensemble(path), "a-file.zarr")
 
 
 def other_format(s: Stores) -> Outcome:
@@ -285,7 +305,7 @@ def other_format(s: Stores) -> Outcome:
 
 
 def repair_without_resume(s: Stores) -> Outcome:
-    return one_line_error(s.ensemble(s.root / "new.zarr", "--repair"), "--resume")
+    return usage_error(s.ensemble(s.root / "new.zarr", "--repair"), "--resume")
 
 
 ENSEMBLE = [
@@ -317,7 +337,8 @@ ENSEMBLE = [
          "with exit != 0; the other store is left as it was", replaced_store),
     Case("kill", "SIGKILL at 5 random moments, then --resume", "every resumed store equals "
          "the uninterrupted one, bit for bit", kill_and_resume),
-    Case("inputs", "-o names an existing regular file", "one-line error", output_is_a_file),
+    Case("inputs", "-o names an existing regular file", "usage error naming it",
+         output_is_a_file),
     Case("inputs", "--resume on a store of another layout version", "one-line error",
          other_format),
     Case("inputs", "--repair without --resume", "one-line usage error", repair_without_resume),
@@ -376,13 +397,15 @@ SINGLE = [
 def main() -> int:
     rows = []
     with tempfile.TemporaryDirectory(prefix="vtcd-reliability-") as tmp:
-        stores = Stores(Path(tmp))
+        WORK[0] = str(Path(tmp).resolve())
+        stores = Stores(Path(tmp).resolve())
         for case in ENSEMBLE + SINGLE:
             t0 = time.time()
             try:
                 out = case.run(stores)
             except Exception as exc:  # the harness reports, it does not stop
                 out = Outcome(f"harness error: {type(exc).__name__}: {exc}"[:160], False)
+            out.observed = _plain(out.observed)
             rows.append((case, out, time.time() - t0))
             print(f"{'ok  ' if out.ok else 'FAIL'} {case.name}: {out.observed}", flush=True)
     OUT.write_text(report(rows))
