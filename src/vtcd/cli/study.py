@@ -1,7 +1,8 @@
 """`vtcd study`: the paper's Section 4.1 study (Figures 6-11), one command per figure.
 
-The study itself (cases, ensembles, statistics, summaries) is :mod:`vtcd.studies.section41`;
-this module holds only the command-line options.
+The study itself is library code: its cases, responses and statistics in
+:mod:`vtcd.studies.section41`, its ensembles, figures and summaries in
+:mod:`vtcd.studies.section41_run`; this module holds only the command-line options.
 """
 
 from __future__ import annotations
@@ -10,8 +11,8 @@ from pathlib import Path
 
 import click
 
-from vtcd.studies.section41 import (FIGURES, NOMINAL_SAMPLES, RUN_IN, Settings, run_figure,
-                                    write_configs)
+from vtcd.studies.section41 import FIGURES, NOMINAL_SAMPLES, RUN_IN, write_configs
+from vtcd.studies.section41_run import Settings, run_figure
 
 
 def _options(f):
