@@ -9,8 +9,17 @@ import numpy as np
 from rich.console import Console
 from rich.table import Table
 
-from vtcd.cli.common import (config_argument, dataset_output, echo_json, json_option,
-                             overwrite_option, plot_option, plot_path, set_option, write_dataset)
+from vtcd.cli.common import (
+    config_argument,
+    dataset_output,
+    echo_json,
+    json_option,
+    overwrite_option,
+    plot_option,
+    plot_path,
+    set_option,
+    write_dataset,
+)
 from vtcd.config import track_parameters
 from vtcd.errors import ModelError
 from vtcd.track import SIDES, SlabTrack, TrackMesh, n_slabs_for_length
@@ -66,6 +75,8 @@ def static(config, load, at, rail, length, rail_elements_per_bay, assignments, a
     """Static response of the track to a vertical wheel load (or a wheel pair)."""
     dataset_output(output, overwrite)
     png = plot_path(plot, output, overwrite)
+    if not np.isfinite(load):
+        raise ModelError(f"--load = {load:g} N; give a finite wheel load, e.g. 70e3")
     track = build_track(config, assignments, length, rail_elements_per_bay)
     x = default_position(track, at)
     ds = an.static_response(track, [an.WheelLoad(x, s, load) for s in RAILS[rail]])
