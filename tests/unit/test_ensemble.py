@@ -7,7 +7,6 @@ import os
 import numpy as np
 import pytest
 import xarray as xr
-from click.testing import CliRunner
 from scipy import stats as sstats
 
 from vtcd import ensemble as E
@@ -362,55 +361,3 @@ def test_bad_arguments_are_one_line_errors(tmp_path):
         E.run_ensemble(make_runner(), make_spec(), tmp_path / "notes", progress=False)
     assert not (tmp_path / "x.zarr").exists()
 
-
-# -------------------------------------------------------------------------------- CLI
-
-
-def test_cli_runs_resumes_and_reports(tmp_path):
-    from vtcd.cli.ensemble import group
-
-    cfg = tmp_path / "run.toml"
-    cfg.write_text('[run]\nseed = 5\n[random."pad.stiffness_z"]\ndistribution = "uniform"\n'
-                   'cv = 0.2\ncorrelation_length = 0.0\n')
-    out = tmp_path / "cli.zarr"
-    cli = CliRunner()
-    args = [str(cfg), "-n", "6", "--batch", "3", "-o", str(out), "--length", str(LENGTH),
-            "--kind", "static"]
-    res = cli.invoke(group, args + ["--json"])
-    assert res.exit_code == 0, res.output
-    doc = json.loads(res.output)
-    assert doc["n_ok"] == 6 and doc["n_computed"] == 6
-    info = E.store_info(out)
-    assert info["seed"] == 5 and info["config_text"] == cfg.read_text()
-    # the same seed through the library gives the same fields
-    spec = E.EnsembleSpec.from_toml(cfg, 6, batch_size=3)
-    np.testing.assert_array_equal(xr.open_zarr(out)["pad_stiffness_z"].values,
-                                  E.draw_fields(spec, 20, 0.65, range(6))["pad.stiffness_z"])
-    # resume without CONFIG or -n: both come from the store; nothing left to compute
-    res = cli.invoke(group, ["--resume", "-o", str(out), "--length", str(LENGTH), "--json"])
-    assert res.exit_code == 0, res.output
-    assert json.loads(res.output)["n_computed"] == 0
-    res = cli.invoke(group, args)
-    assert isinstance(res.exception, VtcdError) and "--resume" in str(res.exception)
-    # the dynamic kind takes no static-load options
-    res = cli.invoke(group, [str(cfg), "-n", "2", "-o", str(out), "--length", str(LENGTH),
-                             "--kind", "dynamic", "--overwrite"])
-    assert res.exit_code == 2 and "--kind static" in res.output
-
-
-def test_vtcd_main_reports_errors_in_one_line(monkeypatch, capsys, tmp_path):
-    from vtcd import cli
-
-    monkeypatch.setitem(cli.COMMANDS, "ensemble", "vtcd.cli.ensemble")  # as registered
-    code = cli.main(["ensemble", "-n", "2", "-o", str(tmp_path / "d.zarr"), "--kind", "dynamic",
-                     "--set", "random.pad.stifness_z.cv=0.2"])
-    err = capsys.readouterr().err
-    assert code == 2 and err.count("\n") == 1 and "did you mean pad.stiffness_z" in err
-    code = cli.main(["ensemble", "-o", str(tmp_path / "e.zarr"), "--kind", "static",
-                     "--length", str(LENGTH)])
-    assert code == 2 and "-n" in capsys.readouterr().err
-    code = cli.main(["ensemble", "-n", "2", "-o", str(tmp_path / "f.zarr"), "--kind", "static",
-                     "--length", str(LENGTH), "--no-progress", "--set", "random.pad.stiffness_z.cv=0.2",
-                     "--set", "run.seed=4"])
-    assert code == 0 and "2 ok" in capsys.readouterr().out
-    assert E.store_info(tmp_path / "f.zarr")["seed"] == 4

@@ -25,8 +25,9 @@ from typing import Any
 
 import numpy as np
 
-from vtcd.ensemble.status import _check_count, _plain
+from vtcd.ensemble.status import _check_count
 from vtcd.errors import VtcdError
+from vtcd.plain import plain
 from vtcd.fields import RandomField, draw_by_sample, field_from_spec
 
 __all__ = ["TABLE_KEYS", "RandomKey", "EnsembleSpec", "FieldPoints", "draw_fields",
@@ -54,7 +55,7 @@ class RandomKey:
         return field_from_spec(self.table, self.mean, spacing)
 
     def to_dict(self) -> dict:
-        return {"key": self.key, **{k: _plain(v) for k, v in self.table.items()},
+        return {"key": self.key, **{k: plain(v) for k, v in self.table.items()},
                 "mean": self.mean}
 
 

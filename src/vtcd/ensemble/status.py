@@ -8,11 +8,9 @@ attributes (CF ``flag_values`` / ``flag_meanings``) so that both write the same 
 
 from __future__ import annotations
 
-from collections.abc import Mapping
-
 import numpy as np
 
-from vtcd.errors import VtcdError
+from vtcd.errors import VtcdError, one_line
 
 STATUS_NOT_RUN = -1
 STATUS_OK = 0
@@ -52,24 +50,10 @@ def _is_int(value) -> bool:
 
 
 def _one_line(exc: BaseException) -> str:
-    text = " ".join(str(exc).split()) or type(exc).__name__
+    """A failure's message on one line; a bug (not a VtcdError) keeps its type name."""
+    text = one_line(exc)
     return text if isinstance(exc, VtcdError) else f"{type(exc).__name__}: {text}"
 
 
 def _clip(text: str) -> str:
     return text if len(text) <= MESSAGE_CHARS else text[:MESSAGE_CHARS - 3] + "..."
-
-
-def _plain(value):
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    if isinstance(value, np.generic):
-        return value.item()
-    if isinstance(value, Mapping):
-        return {k: _plain(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_plain(v) for v in value]
-    if callable(value):
-        return getattr(value, "__name__", repr(value))
-    return value
-

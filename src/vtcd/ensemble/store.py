@@ -27,8 +27,9 @@ from vtcd import __version__
 from vtcd.ensemble.integrity import CHECKSUM_VAR, StoreIdentity, changed_inputs, sample_checksums
 from vtcd.ensemble.spec import EnsembleSpec, FieldPoints, draw_fields
 from vtcd.ensemble.status import (MESSAGE_CHARS, RESERVED, STATUS_BATCH_ERROR, STATUS_NOT_RUN,
-                                  STATUS_OK, _clip, _plain, status_attrs, status_line)
+                                  STATUS_OK, _clip, status_attrs, status_line)
 from vtcd.errors import VtcdError
+from vtcd.plain import plain
 
 if TYPE_CHECKING:
     from vtcd.ensemble.executors import _BatchResult
@@ -110,7 +111,7 @@ def _store_attrs(spec: EnsembleSpec, runner: Runner, template: xr.Dataset,
         "vtcd_version": __version__,
         "vtcd_ensemble_format": STORE_FORMAT,
         "ensemble_kind": runner.kind,
-        "runner": json.dumps(runner.describe(), sort_keys=True, default=_plain),
+        "runner": json.dumps(runner.describe(), sort_keys=True, default=plain),
         "n_samples": int(spec.n_samples),
         "seed": int(spec.seed),
         "batch_size": int(spec.batch_size),
@@ -243,7 +244,7 @@ def _check_resume(path: Path, spec: EnsembleSpec, runner: Runner, template: xr.D
         want = {"seed": int(spec.seed), "n_samples": int(spec.n_samples),
                 "random_keys": spec.keys_json(), "ensemble_kind": runner.kind,
                 "config_text": spec.config_text,
-                "runner": json.dumps(runner.describe(), sort_keys=True, default=_plain)}
+                "runner": json.dumps(runner.describe(), sort_keys=True, default=plain)}
         for key, value in want.items():
             if a.get(key) != value:
                 have = a.get(key)

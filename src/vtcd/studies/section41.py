@@ -391,15 +391,11 @@ def _influence(by_case: Mapping[str, dict]) -> dict:
 
 
 def _plain(value):
-    if isinstance(value, (np.integer,)):
-        return int(value)
-    if isinstance(value, (np.floating,)):
-        return float(value)
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    if isinstance(value, Path):
-        return str(value)
-    return str(value)
+    """JSON fallback for the summaries: the package's plain values, else the text."""
+    from vtcd.plain import plain
+
+    out = plain(value)
+    return str(value) if out is value else out
 
 
 def write_configs(folder: str | Path, length: float = 500.0) -> list[Path]:
