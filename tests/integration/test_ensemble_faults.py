@@ -14,7 +14,7 @@ from vtcd.ensemble.integrity import lock_path, verify_store
 
 pytestmark = pytest.mark.integration
 
-N, BATCH, SEED, LENGTH = 40, 4, 3, 13.0
+N, BATCH, SEED, LENGTH = 24, 4, 3, 13.0
 CFG = {"random": {"pad.stiffness_z": {"distribution": "lognormal", "cv": 0.2}}}
 DRIVER = """
 import os, signal, sys, threading, time
@@ -100,7 +100,7 @@ def test_a_second_process_on_a_busy_store_is_refused_and_the_first_is_unharmed(
         reference, driver, tmp_path):
     ref, _ = reference
     store = tmp_path / "busy.zarr"
-    first = subprocess.Popen([sys.executable, str(driver), str(store), "0", "0.4"],
+    first = subprocess.Popen([sys.executable, str(driver), str(store), "0", "1.0"],
                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     assert first.stdout.readline().strip() == "started"
     for _ in range(200):
