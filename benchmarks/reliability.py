@@ -287,6 +287,24 @@ def kill_and_resume(s: Stores) -> Outcome:
                    "the uninterrupted one", same == 5 and killed >= 3)
 
 
+def broken_consolidated_metadata(s: Stores) -> Outcome:
+    store = s.copy("zmetadata.zarr")
+    (store / ".zmetadata").write_text("{not json")
+    refused = one_line_error(s.ensemble(store, "--resume"), ".zmetadata", "--repair")
+    repair = s.ensemble(store, "--resume", "--repair")
+    same = repair.returncode == 0 and same_store(s.reference, store)
+    return Outcome(f"{refused.observed[:110]}; --repair: exit {repair.returncode}, "
+                   f"{'identical to' if same else 'differs from'} the reference",
+                   refused.ok and same)
+
+
+def broken_array_metadata(s: Stores) -> Outcome:
+    store = s.copy("zarray.zarr")
+    (store / "run_status" / ".zarray").write_text("{")
+    return one_line_error(s.ensemble(store, "--resume", "--repair"), "run_status/.zarray",
+                          "cannot be repaired")
+
+
 def output_is_a_file(s: Stores) -> Outcome:
     path = s.root / "a-file.zarr"
     path.write_text("not a store")
@@ -325,6 +343,10 @@ ENSEMBLE = [
          damaged_store_case(delete_status_chunk, "0-3")),
     Case("store", "a chunk of the drawn fields deleted", "damage reported for samples 8-11; "
          "repaired", damaged_store_case(delete_field_chunk, "8-11")),
+    Case("store", "the consolidated metadata (.zmetadata) made invalid JSON", "one-line "
+         "error; --repair rewrites it", broken_consolidated_metadata),
+    Case("store", "an array's own metadata (run_status/.zarray) made invalid JSON", "one-line "
+         "error: cannot be repaired, compute anew", broken_array_metadata),
     Case("writers", "a second `vtcd ensemble --resume` on a store being written", "refused "
          "(owner pid and host); the first run finishes intact", busy_store("--resume")),
     Case("writers", "`vtcd ensemble --overwrite` on a store being written", "refused; the "

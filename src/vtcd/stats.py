@@ -428,7 +428,9 @@ def open_store(path, verify: bool = False):
         raise VtcdError(f"no such store or file: {p}")
     if not (p.is_dir() or p.suffix == ".zarr"):
         return xr.open_dataset(p)
-    ds = xr.open_zarr(p)
+    from vtcd.ensemble.integrity import open_store as open_zarr_store
+
+    ds = open_zarr_store(p)
     if verify and "sample_checksum" in ds:
         from vtcd.ensemble.integrity import verify_store
 

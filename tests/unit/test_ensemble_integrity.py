@@ -200,3 +200,21 @@ def test_a_store_replaced_under_a_run_stops_it(reference, tmp_path):
     with pytest.raises(VtcdError, match="removed or replaced while this run was writing"):
         E.run_ensemble(runner, spec({"random": RANDOM}), runner.victim, progress=False)
     same_values(reference, runner.victim)  # the replacement is left as it was
+
+
+def test_damaged_metadata_is_one_line_and_consolidated_metadata_is_repaired(reference, tmp_path):
+    runner = E.StaticRunner({"random": RANDOM}, length=LENGTH)
+    store = tmp_path / "meta.zarr"
+    shutil.copytree(reference, store)
+    (store / ".zmetadata").write_text("{bad json")
+    with pytest.raises(VtcdError, match=r"\.zmetadata\) is damaged .*--repair"):
+        E.store_info(store)
+    with pytest.raises(VtcdError, match=r"\.zmetadata\) is damaged"):
+        E.run_ensemble(runner, spec({"random": RANDOM}), store, resume=True, progress=False)
+    summary = E.run_ensemble(runner, spec({"random": RANDOM}), store, resume=True, repair=True,
+                             progress=False)
+    assert summary.n_ok == N and summary.computed == ()
+    same_values(reference, store)
+    (store / "run_status" / ".zarray").write_text("{")
+    with pytest.raises(VtcdError, match=r"run_status/\.zarray\) is damaged .*cannot be repaired"):
+        verify_store(store)

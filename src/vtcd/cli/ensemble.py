@@ -121,6 +121,10 @@ def group(config, n_samples, seed, output, kind, workers, scheduler, batch_size,
                                  param_hint="--overwrite")
     stored = None
     if resume and output.exists():
+        if repair:
+            from vtcd.ensemble.integrity import repair_metadata
+
+            repair_metadata(output)
         stored = store_info(output)
         n_samples = stored["n_samples"] if n_samples is None else n_samples
         seed = stored["seed"] if seed is None else seed

@@ -33,7 +33,8 @@ from vtcd.ensemble.status import STATUS_CODES, STATUS_NOT_RUN, _one_line
 from vtcd.errors import VtcdError
 
 __all__ = ["StoreDamaged", "StoreLocked", "StoreLock", "StoreIdentity", "Damage",
-           "input_files", "file_hashes", "changed_inputs", "sample_checksums", "verify_store"]
+           "input_files", "file_hashes", "changed_inputs", "sample_checksums", "verify_store",
+           "open_store", "repair_metadata"]
 
 CHECKSUM_VAR = "sample_checksum"
 CHUNK_READ_ERRORS = (Exception,)  # a corrupt chunk raises whatever its codec raises
@@ -139,6 +140,47 @@ def changed_inputs(stored: Mapping[str, str], current: Mapping[str, str]) -> lis
 
 
 # --------------------------------------------------------------------------------------------
+# Opening a store whose metadata may be damaged
+# --------------------------------------------------------------------------------------------
+
+
+def open_store(path: str | Path) -> xr.Dataset:
+    """``xarray.open_zarr`` of a store, with damaged metadata reported in one line.
+
+    A damaged consolidated ``.zmetadata`` (the per-array metadata still readable) can be
+    rewritten by :func:`repair_metadata` (``--resume --repair``); damaged per-array metadata
+    cannot, and the store must be computed anew.
+    """
+    path = Path(path)
+    try:
+        return xr.open_zarr(path)
+    except Exception as exc:  # noqa: BLE001 - unreadable metadata raises what its parser raises
+        first = _one_line(exc)[:100]
+    try:
+        xr.open_zarr(path, consolidated=False).close()
+    except Exception as exc:  # noqa: BLE001
+        raise VtcdError(f"{path}: the store's metadata is damaged ({_one_line(exc)[:100]}); it "
+                        "cannot be read or repaired: compute it anew (--overwrite)") from None
+    raise VtcdError(f"{path}: the store's consolidated metadata (.zmetadata) is damaged "
+                    f"({first}); resume with --repair to rewrite it from the arrays' own "
+                    "metadata") from None
+
+
+def repair_metadata(path: str | Path) -> bool:
+    """Rewrite a damaged ``.zmetadata`` from the arrays' metadata; True if it was damaged."""
+    import zarr
+
+    path = Path(path)
+    try:
+        xr.open_zarr(path).close()
+        return False
+    except Exception:  # noqa: BLE001 - damaged: rewrite it if the arrays can be read
+        xr.open_zarr(path, consolidated=False).close()
+    zarr.consolidate_metadata(str(path))
+    return True
+
+
+# --------------------------------------------------------------------------------------------
 # Sample checksums and verification
 # --------------------------------------------------------------------------------------------
 
@@ -200,26 +242,39 @@ def verify_store(path: str | Path) -> Damage:
     """
     path = Path(path)
     damage = Damage()
-    with xr.open_zarr(path) as ds:
+    with open_store(path) as ds:
         if CHECKSUM_VAR not in ds or "checksum_covers" not in ds.attrs:
-            raise VtcdError(f"{path} has no sample checksums (made by an older vtcd): it cannot "
-                            "be verified; recompute it into a new store")
+            raise VtcdError(f"{path} has no sample checksums (made by an older vtcd, or its "
+                            "attributes are lost): it cannot be verified; recompute it into a "
+                            "new store")
         covers = checksum_variables(ds)
         n = ds.sizes["sample"]
         chunk = int(ds["run_status"].encoding.get("chunks", (n,))[0]) or n
         outputs = set(covers) - set(ds.attrs.get("field_variables", "").split(", "))
+        layout = {name: _array_meta(path, name) for name in ["run_status", CHECKSUM_VAR, *covers]}
         for k, start in enumerate(range(0, n, chunk)):
             sl = slice(start, min(start + chunk, n))
-            missing = [name for name in ["run_status", CHECKSUM_VAR, *covers]
-                       if not _chunk_exists(path, name, k)]
+            missing = [name for name, meta in layout.items()
+                       if not _chunk_exists(path, name, meta, k)]
             _verify_chunk(ds, sl, covers, [m for m in missing if m not in outputs],
                           [m for m in missing if m in outputs], damage)
     return damage
 
 
-def _chunk_exists(path: Path, name: str, k: int) -> bool:
+def _array_meta(path: Path, name: str) -> dict:
+    """The Zarr 2 metadata of one array (shape, chunks, separator), read from its own file."""
+    try:
+        meta = json.loads((path / name / ".zarray").read_text())
+        meta["shape"], meta["chunks"]  # noqa: B018 - both must be there
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise VtcdError(f"{path}: the metadata of {name} ({name}/.zarray) is damaged "
+                        f"({_one_line(exc)[:80]}); it cannot be repaired: compute the store "
+                        "anew (--overwrite)") from None
+    return meta
+
+
+def _chunk_exists(path: Path, name: str, meta: dict, k: int) -> bool:
     """Whether every chunk file of sample-chunk `k` of variable `name` is on disk (Zarr 2)."""
-    meta = json.loads((path / name / ".zarray").read_text())
     sep = meta.get("dimension_separator") or "."
     grid = [range(-(-s // c)) for s, c in zip(meta["shape"][1:], meta["chunks"][1:])]
     return all((path / name / sep.join(map(str, (k, *rest)))).is_file()

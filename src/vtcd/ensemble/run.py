@@ -12,14 +12,14 @@ import time
 from pathlib import Path
 
 import numpy as np
-import xarray as xr
 
 from vtcd.ensemble.executors import (_BatchResult, _batches, _check_executor, _progress,
                                      _run_batch, _run_dask, _run_pool)
 from vtcd.ensemble.runners import Runner
 from vtcd.ensemble.spec import EnsembleSpec
 from vtcd.ensemble.status import STATUS_NOT_RUN
-from vtcd.ensemble.integrity import StoreDamaged, StoreLock, file_hashes, verify_store
+from vtcd.ensemble.integrity import (StoreDamaged, StoreLock, file_hashes, open_store,
+                                     repair_metadata, verify_store)
 from vtcd.ensemble.store import (EnsembleSummary, _check_resume, _check_template,
                                  _create_store, _draw, _is_store, _summary, _Writer,
                                  note_forced_resume, write_fresh)
@@ -109,6 +109,8 @@ def _prepare_store(path, spec, runner, template, points, inputs, *, resume, over
     if not (exists and resume):
         _create_store(path, spec, runner, template, points, inputs)
         return ()
+    if repair:
+        repair_metadata(path)
     changed = _check_resume(path, spec, runner, template, points, inputs, force)
     if changed:
         note_forced_resume(path, changed, inputs)
@@ -116,7 +118,7 @@ def _prepare_store(path, spec, runner, template, points, inputs, *, resume, over
     if damage and not repair:
         raise StoreDamaged(f"{path} is damaged: {damage.describe()}; run again with "
                            "repair=True (--repair) to recompute them", damage)
-    with xr.open_zarr(path) as ds:
+    with open_store(path) as ds:
         chunk = int(ds["run_status"].encoding.get("chunks", (spec.batch_size,))[0])
     starts = sorted({i - i % chunk for i in damage.samples})
     for start in starts:
@@ -127,7 +129,7 @@ def _prepare_store(path, spec, runner, template, points, inputs, *, resume, over
 def _compute(path, spec, runner, template, points, workers, scheduler_address, retry_failed,
              progress) -> tuple[list[int], list[str], str]:
     """Run the samples still to do; returns those computed, the batches lost and how."""
-    with xr.open_zarr(path) as store:
+    with open_store(path) as store:
         chunk = int(store["run_status"].encoding.get("chunks", (spec.batch_size,))[0])
         status = store["run_status"].values
     todo = status == STATUS_NOT_RUN

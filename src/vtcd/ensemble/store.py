@@ -24,7 +24,8 @@ import numpy as np
 import xarray as xr
 
 from vtcd import __version__
-from vtcd.ensemble.integrity import CHECKSUM_VAR, StoreIdentity, changed_inputs, sample_checksums
+from vtcd.ensemble.integrity import (CHECKSUM_VAR, StoreIdentity, changed_inputs, open_store,
+                                     sample_checksums)
 from vtcd.ensemble.spec import EnsembleSpec, FieldPoints, draw_fields
 from vtcd.ensemble.status import (MESSAGE_CHARS, RESERVED, STATUS_BATCH_ERROR, STATUS_NOT_RUN,
                                   STATUS_OK, _clip, status_attrs, status_line)
@@ -236,7 +237,7 @@ def _check_resume(path: Path, spec: EnsembleSpec, runner: Runner, template: xr.D
                   force: bool = False) -> list[str]:
     """Refuse to resume a store made from other inputs; returns the input files that changed
     (only with `force`, which resumes anyway)."""
-    with xr.open_zarr(path) as ds:
+    with open_store(path) as ds:
         a = ds.attrs
         if a.get("vtcd_ensemble_format") != STORE_FORMAT:
             raise VtcdError(f"cannot resume {path}: it is not a vtcd ensemble store of format "
@@ -358,7 +359,7 @@ def note_forced_resume(path: Path, changed: list[str], inputs: Mapping[str, str]
 
 
 def _summary(path, n_samples, computed, wall, how, repaired=()) -> EnsembleSummary:
-    with xr.open_zarr(path) as ds:
+    with open_store(path) as ds:
         status = ds["run_status"].values
     return EnsembleSummary(path, int(n_samples), tuple(computed), int((status == 0).sum()),
                            int((status > 0).sum()), int((status == STATUS_NOT_RUN).sum()),
@@ -372,7 +373,7 @@ def store_info(path: str | Path) -> dict:
     if not _is_store(p):
         raise VtcdError(f"{p} is not an ensemble Zarr store (no such directory or no Zarr "
                         "metadata)")
-    with xr.open_zarr(p) as ds:
+    with open_store(p) as ds:
         a = dict(ds.attrs)
         status = ds["run_status"].values if "run_status" in ds else np.array([])
     if "vtcd_ensemble_format" not in a:
