@@ -144,6 +144,11 @@ def test_complete_stores_are_reused_and_interrupted_ones_need_resume(out, tmp_pa
     b = load(tmp_path, "figure7")["responses"]["wheel_rail_force_z"]["by_case"]
     assert a["pad_vertical_normal"]["mean_entropy_nat"] == \
         b["pad_vertical_normal"]["mean_entropy_nat"]
+    chunk = next((tmp_path / "pad_vertical_uniform.zarr" / "wheel_rail_force_z").glob("0.*"))
+    chunk.unlink()  # a complete store, damaged: not reused as it is
+    res = CliRunner().invoke(study_group, ["figure7", *OPTS, "-o", str(tmp_path)])
+    assert res.exit_code != 0 and "is damaged" in str(res.exception)
+    assert "--repair" in str(res.exception)
 
 
 def test_other_settings_are_refused(out):

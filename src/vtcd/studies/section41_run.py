@@ -51,7 +51,7 @@ def ensure_store(case: Case, settings: Settings) -> dict:
     A complete store of the same inputs is reused; an incomplete one is completed with
     ``settings.resume``, else an error says to pass --resume. Returns what was done.
     """
-    from vtcd.ensemble import DynamicRunner, run_ensemble, store_info
+    from vtcd.ensemble import DynamicRunner, run_ensemble, store_info, verify_store
 
     out = Path(settings.output)
     out.mkdir(parents=True, exist_ok=True)
@@ -68,6 +68,10 @@ def ensure_store(case: Case, settings: Settings) -> dict:
             raise VtcdError(f"{store} was made with other settings (its configuration or its "
                             f"{info['n_samples']} samples differ from this study's {n}): choose "
                             "another -o DIR or remove the store")
+        damage = verify_store(store)
+        if damage:
+            raise VtcdError(f"{store} is damaged: {damage.describe()}; recompute them with "
+                            f"vtcd ensemble {cfg} --resume --repair -o {store}")
         if not info["n_not_run"]:  # complete: reuse as it is, without rebuilding the model
             settings.echo(f"{case.name}: reusing the complete store {store} ({info['n_ok']} "
                           f"ok, {info['n_failed']} failed)")
