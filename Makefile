@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 OUT ?= results/demo
 
-.PHONY: demo test test-slow bench clean
+.PHONY: demo test test-slow bench clean reliability
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -32,3 +32,6 @@ bench-all: $(STAMP)
 	$(BIN)/python benchmarks/track_assembly.py
 	$(BIN)/python benchmarks/simulation_speed.py
 	$(BIN)/python benchmarks/window_convergence.py
+
+reliability: $(STAMP)
+	$(BIN)/python benchmarks/reliability.py
