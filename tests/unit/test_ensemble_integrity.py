@@ -218,3 +218,25 @@ def test_damaged_metadata_is_one_line_and_consolidated_metadata_is_repaired(refe
     (store / "run_status" / ".zarray").write_text("{")
     with pytest.raises(VtcdError, match=r"run_status/\.zarray\) is damaged .*cannot be repaired"):
         verify_store(store)
+
+
+def test_a_store_replaced_before_the_first_write_stops_the_run(reference, tmp_path, monkeypatch):
+    """Even between its creation and the first batch (nothing would be left to compute in the
+    complete store put in its place)."""
+    import vtcd.ensemble.run as run_module
+
+    create = run_module._create_store
+    victim = tmp_path / "early.zarr"
+
+    def create_then_replace(path, *args):
+        store_id = create(path, *args)
+        shutil.rmtree(path)
+        shutil.copytree(reference, path)
+        return store_id
+
+    monkeypatch.setattr(run_module, "_create_store", create_then_replace)
+    with pytest.raises(VtcdError, match="removed or replaced"):
+        E.run_ensemble(E.StaticRunner({"random": RANDOM}, length=LENGTH),
+                       spec({"random": RANDOM}), victim, progress=False)
+    same_values(reference, victim)
+    assert not lock_path(victim).exists()

@@ -438,9 +438,13 @@ class StoreIdentity:
     store_id: str
 
     @classmethod
-    def of(cls, path: str | Path) -> StoreIdentity:
+    def of(cls, path: str | Path, store_id: str) -> StoreIdentity:
+        """The identity of the store at `path`, which must be the one with `store_id` (the
+        store this run created or checked)."""
         path = Path(path)
-        return cls(path, _inode(path), _store_id(path))
+        identity = cls(path, _inode(path), str(store_id))
+        identity.check()
+        return identity
 
     def check(self) -> None:
         """Raise if the store was removed or replaced since this identity was taken."""

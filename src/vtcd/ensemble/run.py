@@ -18,8 +18,8 @@ from vtcd.ensemble.executors import (_BatchResult, _batches, _check_executor, _p
 from vtcd.ensemble.runners import Runner
 from vtcd.ensemble.spec import EnsembleSpec
 from vtcd.ensemble.status import STATUS_NOT_RUN
-from vtcd.ensemble.integrity import (StoreDamaged, StoreLock, file_hashes, open_store,
-                                     repair_metadata, verify_store)
+from vtcd.ensemble.integrity import (StoreDamaged, StoreIdentity, StoreLock, file_hashes,
+                                     open_store, repair_metadata, verify_store)
 from vtcd.ensemble.store import (EnsembleSummary, _check_resume, _check_template,
                                  _create_store, _draw, _is_store, _summary, _Writer,
                                  note_forced_resume, write_fresh)
@@ -82,9 +82,10 @@ def run_ensemble(runner: Runner, spec: EnsembleSpec, store_path: str | Path, *,
     inputs = file_hashes(runner.input_files() if hasattr(runner, "input_files") else [])
     with StoreLock(path):
         t0 = time.perf_counter()
-        repaired = _prepare_store(path, spec, runner, template, points, inputs,
-                                  resume=resume, overwrite=overwrite, repair=repair, force=force)
-        computed, lost, how = _compute(path, spec, runner, template, points, workers,
+        repaired, identity = _prepare_store(path, spec, runner, template, points, inputs,
+                                            resume=resume, overwrite=overwrite, repair=repair,
+                                            force=force)
+        computed, lost, how = _compute(path, spec, runner, template, points, identity, workers,
                                        scheduler_address, retry_failed, progress)
         summary = _summary(path, spec.n_samples, computed, time.perf_counter() - t0, how,
                            repaired)
@@ -97,9 +98,9 @@ def run_ensemble(runner: Runner, spec: EnsembleSpec, store_path: str | Path, *,
 
 
 def _prepare_store(path, spec, runner, template, points, inputs, *, resume, overwrite, repair,
-                   force) -> tuple[int, ...]:
+                   force) -> tuple[tuple[int, ...], StoreIdentity]:
     """Create the store, or check an existing one for a resume (repairing it if asked);
-    returns the samples reset for recomputation by the repair."""
+    returns the samples reset for recomputation by the repair and the store's identity."""
     exists = _is_store(path)
     if path.exists() and not exists:
         raise VtcdError(f"{path} exists and is not a Zarr store: choose another output path")
@@ -107,11 +108,12 @@ def _prepare_store(path, spec, runner, template, points, inputs, *, resume, over
         raise VtcdError(f"{path} already exists: pass resume=True (--resume) to complete "
                         "it, overwrite=True (--overwrite) to replace it, or another path")
     if not (exists and resume):
-        _create_store(path, spec, runner, template, points, inputs)
-        return ()
+        store_id = _create_store(path, spec, runner, template, points, inputs)
+        return (), StoreIdentity.of(path, store_id)
     if repair:
         repair_metadata(path)
-    changed = _check_resume(path, spec, runner, template, points, inputs, force)
+    changed, store_id = _check_resume(path, spec, runner, template, points, inputs, force)
+    identity = StoreIdentity.of(path, store_id)
     if changed:
         note_forced_resume(path, changed, inputs)
     damage = verify_store(path)
@@ -123,11 +125,11 @@ def _prepare_store(path, spec, runner, template, points, inputs, *, resume, over
     starts = sorted({i - i % chunk for i in damage.samples})
     for start in starts:
         write_fresh(path, spec, template, points, start, min(start + chunk, spec.n_samples))
-    return tuple(i for s in starts for i in range(s, min(s + chunk, spec.n_samples)))
+    return tuple(i for s in starts for i in range(s, min(s + chunk, spec.n_samples))), identity
 
 
-def _compute(path, spec, runner, template, points, workers, scheduler_address, retry_failed,
-             progress) -> tuple[list[int], list[str], str]:
+def _compute(path, spec, runner, template, points, identity, workers, scheduler_address,
+             retry_failed, progress) -> tuple[list[int], list[str], str]:
     """Run the samples still to do; returns those computed, the batches lost and how."""
     with open_store(path) as store:
         chunk = int(store["run_status"].encoding.get("chunks", (spec.batch_size,))[0])
@@ -142,7 +144,7 @@ def _compute(path, spec, runner, template, points, workers, scheduler_address, r
         drawn[int(idx[0])] = _draw(spec, points, idx)  # the draw is the store's, exactly
         return drawn[int(idx[0])]
 
-    writer = _Writer(path, spec, template, points)
+    writer = _Writer(path, spec, template, points, identity)
     computed: list[int] = []
     lost: list[str] = []
     with _progress(progress, int(todo.sum()), path.name) as advance:
@@ -166,4 +168,5 @@ def _compute(path, spec, runner, template, points, workers, scheduler_address, r
             how = "this process"
             for idx in batches:
                 handle(idx, _run_batch(runner, idx, fields_of(idx)))
+    identity.check()  # what the summary reads is still this run's store
     return computed, lost, how

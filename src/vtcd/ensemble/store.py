@@ -24,7 +24,7 @@ import numpy as np
 import xarray as xr
 
 from vtcd import __version__
-from vtcd.ensemble.integrity import (CHECKSUM_VAR, StoreIdentity, changed_inputs, open_store,
+from vtcd.ensemble.integrity import (CHECKSUM_VAR, changed_inputs, open_store,
                                      sample_checksums)
 from vtcd.ensemble.spec import EnsembleSpec, FieldPoints, draw_fields
 from vtcd.ensemble.status import (MESSAGE_CHARS, RESERVED, STATUS_BATCH_ERROR, STATUS_NOT_RUN,
@@ -34,6 +34,7 @@ from vtcd.plain import plain
 
 if TYPE_CHECKING:
     from vtcd.ensemble.executors import _BatchResult
+    from vtcd.ensemble.integrity import StoreIdentity
     from vtcd.ensemble.runners import Runner
 
 STORE_FORMAT = 2  # layout version of an ensemble store (attribute vtcd_ensemble_format)
@@ -134,9 +135,9 @@ def _store_attrs(spec: EnsembleSpec, runner: Runner, template: xr.Dataset,
 
 
 def _create_store(path: Path, spec: EnsembleSpec, runner: Runner, template: xr.Dataset,
-                  points: Mapping[str, FieldPoints], inputs: Mapping[str, str]) -> None:
+                  points: Mapping[str, FieldPoints], inputs: Mapping[str, str]) -> str:
     """Write the full store into a temporary directory, then move it into place (replacing
-    an existing store only once the new one is complete)."""
+    an existing store only once the new one is complete); returns its ``store_id``."""
     import dask.array as da
 
     n, b = spec.n_samples, spec.batch_size
@@ -196,6 +197,7 @@ def _create_store(path: Path, spec: EnsembleSpec, runner: Runner, template: xr.D
     if path.exists():
         shutil.rmtree(path)
     os.replace(tmp, path)
+    return ds.attrs["store_id"]
 
 
 def write_fresh(path: Path, spec: EnsembleSpec, template: xr.Dataset,
@@ -234,9 +236,9 @@ def _draw(spec: EnsembleSpec, points: Mapping[str, FieldPoints], idx) -> dict[st
 
 def _check_resume(path: Path, spec: EnsembleSpec, runner: Runner, template: xr.Dataset,
                   points: Mapping[str, FieldPoints], inputs: Mapping[str, str],
-                  force: bool = False) -> list[str]:
+                  force: bool = False) -> tuple[list[str], str]:
     """Refuse to resume a store made from other inputs; returns the input files that changed
-    (only with `force`, which resumes anyway)."""
+    (only with `force`, which resumes anyway) and the store's ``store_id``."""
     with open_store(path) as ds:
         a = ds.attrs
         if a.get("vtcd_ensemble_format") != STORE_FORMAT:
@@ -265,12 +267,13 @@ def _check_resume(path: Path, spec: EnsembleSpec, runner: Runner, template: xr.D
                                 f"{ds[k.variable].shape[1]} points, the runner needs "
                                 f"{points[k.key].n_points}; write a new store")
         changed = changed_inputs(json.loads(a.get("input_files", "{}")), inputs)
+        store_id = str(a.get("store_id"))
     if changed and not force:
         more = f" (and {len(changed) - 1} more)" if len(changed) > 1 else ""
         raise VtcdError(f"cannot resume {path}: an input file differs from the one the store "
                         f"was made from: {changed[0]}{more}; restore it, write a new store, or "
                         "pass force=True (--force) to mix the two inputs in one store")
-    return changed
+    return changed, store_id
 
 
 class _Writer:
@@ -278,12 +281,12 @@ class _Writer:
     run_status (the commit), after checking that the store is still the one it started on."""
 
     def __init__(self, path: Path, spec: EnsembleSpec, template: xr.Dataset,
-                 points: Mapping[str, FieldPoints]):
+                 points: Mapping[str, FieldPoints], identity: StoreIdentity):
         self.path = path
         self.spec = spec
         self.template = template
         self.points = points
-        self.identity = StoreIdentity.of(path)
+        self.identity = identity
         self.kw = _write_kwargs()
 
     def write(self, idx: np.ndarray, res: _BatchResult, fields: Mapping[str, np.ndarray]) -> int:
