@@ -178,7 +178,7 @@ def input_file_changed(force: bool):
             return one_line_error(res, csv.name, "changed", "--force")
         notes = json.loads(xr.open_zarr(store).attrs.get("forced_resumes", "[]"))
         ok = res.returncode == 0 and bool(notes) and csv.name in notes[0]["changed_inputs"][0]
-        return Outcome(f"exit {res.returncode}; store notes: {notes[0]['changed_inputs'][0][-60:]}"
+        return Outcome(f"exit {res.returncode}; store notes: {notes[0]['changed_inputs'][0][:90]}"
                        if notes else f"exit {res.returncode}: {first_line(res)}", ok)
     return run
 
@@ -242,7 +242,7 @@ def stale_lock(s: Stores) -> Outcome:
         {"pid": int(dead.stdout), "host": socket.gethostname(), "started": "earlier"}))
     res = s.ensemble(store, "--resume")
     ok = res.returncode == 0 and not (store.parent / "stale.zarr.lock").exists()
-    return Outcome(f"exit {res.returncode}: {first_line(res)[-80:]}", ok)
+    return Outcome(f"exit {res.returncode}: {first_line(res)[:120]}", ok)
 
 
 def foreign_lock(s: Stores) -> Outcome:
@@ -265,7 +265,7 @@ def replaced_store(s: Stores) -> Outcome:
     err = _plain(first.stderr.read().strip()).splitlines()
     last = err[-1] if err else ""
     ok = rc != 0 and "removed or replaced" in last and same_store(s.reference, store)
-    return Outcome(f"exit {rc}: {last[-110:]}", ok)
+    return Outcome(f"exit {rc}: {last[last.find('the store'):][:130]}", ok)
 
 
 def kill_and_resume(s: Stores) -> Outcome:
