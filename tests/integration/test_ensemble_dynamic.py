@@ -16,6 +16,8 @@ from vtcd.cli import main
 from vtcd.errors import VtcdError
 from vtcd.stats import response_statistics
 
+pytestmark = pytest.mark.integration
+
 N, BATCH, SEED = 8, 2, 7
 LINE = ["--set", "line.length=10", "--set", "line.run_in=5"]
 SETS = ["line.length=10", "line.run_in=5", f"run.seed={SEED}"]  # what `--seed 7` adds
@@ -57,7 +59,7 @@ def assert_same_store(a, b):
                 np.testing.assert_array_equal(x[name].values, y[name].values, err_msg=name)
         for name in x.coords:
             np.testing.assert_array_equal(x[name].values, y[name].values, err_msg=name)
-        drop = {"created"}
+        drop = {"created", "store_id"}
         assert {k: v for k, v in x.attrs.items() if k not in drop} == \
             {k: v for k, v in y.attrs.items() if k not in drop}
 

@@ -23,7 +23,7 @@ from vtcd.cli.common import echo_json, json_option, overwrite_option, plot_optio
 @overwrite_option
 def compare_fastsim(normal_force, friction, seed, as_json, plot, overwrite):
     """Compare the saturated Kalker (SHE) creep forces with FASTSIM on sweeps and a history."""
-    from vtcd.contact import fastsim_comparison
+    from vtcd.studies.section23 import fastsim_comparison
 
     png = plot_path(plot, Path("compare-fastsim.png"), overwrite)
     result = fastsim_comparison(normal_force=normal_force, friction=friction, seed=seed)
