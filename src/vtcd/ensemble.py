@@ -521,7 +521,7 @@ class StaticRunner:
 
 
 class DynamicRunner:
-    """The coupled time-domain run (:class:`vtcd.simulation.Simulation`) of every sample.
+    """The coupled time-domain run (:class:`vtcd.coupled.simulation.Simulation`) of every sample.
 
     The run configuration is the one of ``vtcd run`` (DESIGN section 6): `config_path` is a TOML
     file or None for the defaults (the paper's case), `assignments` the ``--set`` items, merged
@@ -594,7 +594,7 @@ class DynamicRunner:
 
     @property
     def simulation(self):
-        """The built :class:`vtcd.simulation.Simulation` (this process's)."""
+        """The built :class:`vtcd.coupled.simulation.Simulation` (this process's)."""
         return self._prepared().simulation
 
     def spec(self, n_samples: int, seed: int | None = None, batch_size: int = 8,
@@ -618,7 +618,7 @@ class DynamicRunner:
         return {"kind": self.kind, "config": config_text(self.config)}
 
     def field_points(self, key: str) -> FieldPoints:
-        from vtcd.track.window import GROUP_KEYS
+        from vtcd.track.operator import GROUP_KEYS
 
         if key not in GROUP_KEYS:
             raise VtcdError(f"the dynamic runner cannot make {key} random per sample: use a "

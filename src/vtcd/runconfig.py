@@ -108,8 +108,8 @@ def build(cfg: dict):
     """Simulation, irregularity and settings from a merged configuration."""
     from vtcd.contact.wheelrail import ContactMaterial, build_tables
     from vtcd.irregularity import from_config as irregularity_from_config
-    from vtcd.simulation import RunSettings, Simulation
-    from vtcd.system import Irregularity
+    from vtcd.coupled.simulation import RunSettings, Simulation
+    from vtcd.coupled.system import Irregularity
     from vtcd.vehicle import build_vehicle
 
     track = track_parameters({"track": dict(cfg.get("track", {})), "_dir": cfg.get("_dir")},
@@ -125,10 +125,10 @@ def build(cfg: dict):
     if run.get("integrator", "zhai") != "zhai":
         raise ParameterError(f"run.integrator = {run['integrator']!r}: the coupled simulation "
                              "integrates with 'zhai' (Newmark serves the linear checks)")
-    from vtcd.integrators import Zhai
+    from vtcd.coupled.integrators import Zhai
 
     pitch = track["slab.length"] + track["slab.gap"]
-    from vtcd.simulation import start_position
+    from vtcd.coupled.simulation import start_position
 
     x_offset = start_position(int(line.get("window_slabs", 8)), pitch) + \
         float(line.get("run_in", 30.0))

@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 
 from vtcd.errors import ModelError
-from vtcd.integrators import Zhai, check_dt, highest_frequency, newmark_linear, zhai_integrate
+from vtcd.coupled.integrators import Zhai, check_dt, highest_frequency, newmark_linear, zhai_integrate
 from vtcd.track import SlabTrack
-from vtcd.track.window import TrackOperator
+from vtcd.track.operator import TrackOperator
 
 
 def sdof_error(dt, scheme="zhai"):

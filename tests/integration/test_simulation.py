@@ -4,12 +4,12 @@ import numpy as np
 import pytest
 
 from vtcd.errors import ModelError, ParameterError
-from vtcd.integrators import zhai_integrate
-from vtcd.simulation import RunSettings, Simulation
-from vtcd.system import Irregularity
+from vtcd.coupled.integrators import zhai_integrate
+from vtcd.coupled.simulation import RunSettings, Simulation
+from vtcd.coupled.system import Irregularity
 from vtcd.track import SlabTrack
 from vtcd.track.analyses import WheelLoad, load_vector, solve_static
-from vtcd.track.window import TrackOperator
+from vtcd.track.operator import TrackOperator
 
 G = 9.81
 
@@ -142,7 +142,7 @@ def test_zhai_and_newmark_agree_on_a_moving_load(track_params):
     """A 70 kN load crossing the track at 83 m/s: Zhai's explicit method (lumped mass) and
     Newmark's average acceleration (same mass) give the same rail deflection under the load
     within 1 % of its peak."""
-    from vtcd.integrators import newmark_linear
+    from vtcd.coupled.integrators import newmark_linear
 
     track = SlabTrack(track_params, 3)
     op = TrackOperator(track)

@@ -1,5 +1,5 @@
 """Compiled time stepping (numba): one fused sweep per step for track, vehicle and contact,
-samples batched as columns (state arrays (n, S), C order). ``vtcd.system`` is the NumPy
+samples batched as columns (state arrays (n, S), C order). ``vtcd.coupled.system`` is the NumPy
 reference these kernels must reproduce (tests/integration/test_kernels.py).
 """
 
@@ -11,8 +11,8 @@ import numba
 import numpy as np
 
 from vtcd.contact.wheelrail import F as TF
-from vtcd.system import OUT
-from vtcd.track.window import GROUP_KEYS
+from vtcd.coupled.system import OUT
+from vtcd.track.operator import GROUP_KEYS
 
 _NF = len(TF)
 # Gathered indices are cast to unsigned: numba then skips the negative-index wraparound test

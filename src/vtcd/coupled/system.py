@@ -5,7 +5,7 @@ State per sample: X = [track DOFs (n_T), vehicle DOFs (35)], samples as columns 
 mass and the (diagonal) vehicle mass; the contact forces at the 8 wheels are applied to the
 rails through the rail elements' Hermite shape functions and read back the same way.
 
-This module is the NumPy reference; ``vtcd.kernels`` holds the compiled step that must give the
+This module is the NumPy reference; ``vtcd.coupled.kernels`` holds the compiled step that must give the
 same numbers.
 """
 
@@ -18,7 +18,7 @@ import scipy.sparse as sp
 
 from vtcd.contact.wheelrail import F as TF
 from vtcd.contact.wheelrail import WheelRailTables
-from vtcd.track.window import GROUP_KEYS, TrackOperator
+from vtcd.track.operator import GROUP_KEYS, TrackOperator
 from vtcd.vehicle.model import Vehicle
 
 # contact outputs per wheel, in this order (see contact_forces)

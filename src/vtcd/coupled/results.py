@@ -10,7 +10,7 @@ import numpy as np
 import xarray as xr
 
 from vtcd import __version__
-from vtcd.system import O
+from vtcd.coupled.system import O
 from vtcd.track.layout import SIDES
 
 RUN_OK, RUN_DIVERGED = 0, 1

@@ -21,12 +21,12 @@ import scipy.sparse.linalg as spl
 from vtcd.contact.wheelrail import F as TF
 from vtcd.contact.wheelrail import WheelRailTables
 from vtcd.errors import ModelError
-from vtcd.integrators import Zhai, check_dt, stable_dt
+from vtcd.coupled.integrators import Zhai, check_dt, stable_dt
 from vtcd.params import ParameterSet
-from vtcd.system import O, OUT, CoupledSystem, Irregularity
+from vtcd.coupled.system import O, OUT, CoupledSystem, Irregularity
 from vtcd.track import SlabTrack, TrackLayout
 from vtcd.track.fields import FieldResolver
-from vtcd.track.window import GROUP_KEYS, TrackOperator
+from vtcd.track.operator import GROUP_KEYS, TrackOperator
 from vtcd.vehicle.model import Vehicle
 
 
@@ -255,7 +255,7 @@ class Simulation:
         a leading ``sample`` dimension."""
         import time
 
-        from vtcd.results import Recorder
+        from vtcd.coupled.results import Recorder
 
         clock = {"static": 0.0, "stepping": 0.0, "recording": 0.0, "shifts": 0.0}
         t0 = time.perf_counter()
@@ -350,7 +350,7 @@ class Simulation:
 
     def _stepper(self):
         if self.settings.backend == "numba":
-            from vtcd.kernels import CompiledStepper
+            from vtcd.coupled.kernels import CompiledStepper
 
             return CompiledStepper(self)
         return self._numpy_steps
@@ -359,7 +359,7 @@ class Simulation:
                      bufs=None):
         """k Zhai steps with the NumPy reference accelerations (same interface as the
         compiled stepper)."""
-        from vtcd.kernels import rail_under_wheels
+        from vtcd.coupled.kernels import rail_under_wheels
 
         s, sysm = self.settings, self.system
         dofs = self.record_dofs()
