@@ -156,7 +156,7 @@ def _forces(X, V, F, x_car, x_w0, n_t,
                 cb = math.sqrt(ratio) if ratio > 0.0 else 0.0
                 Nf = ratio * cb
                 ny, nz = -sgn * sa, -ca
-                ty, tz = ca, -sgn * sa
+                ty, tz = nz, -ny  # Kalker's lateral axis n x e_x (see system.contact_forces)
                 vpitch, vyaw, vroll = V[ipitch, s], V[iyaw, s], V[iroll, s]
                 omega = speed / r0 - vpitch
                 xi = 1.0 - rad / r0 * (1.0 - vpitch * r0 / speed) - vyaw * yc / speed
@@ -204,6 +204,7 @@ def _forces(X, V, F, x_car, x_w0, n_t,
                 out[w, side, 10, s] = xi
                 out[w, side, 11, s] = eta
                 out[w, side, 12, s] = spin
+                out[w, side, 13, s] = mn
 
 
 @numba.njit(cache=True, fastmath=True)
@@ -353,12 +354,7 @@ class CompiledStepper:
         S = X.shape[1]
         if self.out is None or self.out.shape[-1] != S:
             self.out = np.zeros((4, 2, _NO, S))
-        if self._gw is not gw:  # the per-group values change only at a window shift
-            n_groups = self.sysm.track.n_groups
-            self._scales = np.zeros((max(len(self.keys), 1), n_groups, S))
-            for ki, key in enumerate(self.keys):
-                self._scales[ki] = gw[key]
-            self._gw = gw
+        self._set_groups(gw, S)
         if bufs is None:
             bufs = self._no_bufs(S)
         c = self.const
@@ -370,6 +366,29 @@ class CompiledStepper:
             c["i_x0"], c["i_dx"], c["i_z"], c["i_y"], c["speed"], c["r0"], c["shear"], c["mu"],
             self.sim.settings.dt, self.out, n0, every, self.rec_dofs, *bufs)
         return X, V, A, Ap, self.out, r
+
+    def forces(self, X, V, gw, x_car, x_w0):
+        """All generalised forces (n, S) at one state (gravity, track, suspension, contact) and
+        the contact outputs, from the compiled force sweep."""
+        S = X.shape[1]
+        self._set_groups(gw, S)
+        F = np.repeat(self.const["f_ext"][:, None], S, axis=1)
+        out = np.zeros((4, 2, _NO, S))
+        c = self.const
+        _forces(np.ascontiguousarray(X), np.ascontiguousarray(V), F, x_car, x_w0,
+                self.sysm.n_t, *self.k, *self.c, *self.g, self._scales, c["v_rows"], c["v_cols"],
+                c["KV"], c["CV"], c["f_ext"], c["ws_dofs"], c["ws_x"], c["rail_x0"], c["rail_h"],
+                c["rail_dofs"], c["t_d0"], c["t_dd"], c["t_data"], c["i_x0"], c["i_dx"], c["i_z"],
+                c["i_y"], c["speed"], c["r0"], c["shear"], c["mu"], out)
+        return F, out
+
+    def _set_groups(self, gw, S):
+        if self._gw is not gw:  # the per-group values change only at a window shift
+            n_groups = self.sysm.track.n_groups
+            self._scales = np.zeros((max(len(self.keys), 1), n_groups, S))
+            for ki, key in enumerate(self.keys):
+                self._scales[ki] = gw[key]
+            self._gw = gw
 
     def _no_bufs(self, S):
         nd = self.rec_dofs.size

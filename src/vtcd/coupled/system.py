@@ -22,7 +22,7 @@ from vtcd.track.operator import GROUP_KEYS, TrackOperator
 from vtcd.vehicle.model import Vehicle
 
 # contact outputs per wheel, in this order (see contact_forces)
-OUT = ("P", "Q", "N", "FX", "FT", "DZ", "ANGLE", "ZR", "YR", "D", "XI", "ETA", "SPIN")
+OUT = ("P", "Q", "N", "FX", "FT", "DZ", "ANGLE", "ZR", "YR", "D", "XI", "ETA", "SPIN", "MZ")
 O = {name: i for i, name in enumerate(OUT)}
 
 
@@ -160,9 +160,10 @@ class CoupledSystem:
                 dn = np.maximum(dz * ca, 0.0)
                 Nf = (dn / row[TF["GH"]]) ** 1.5
                 sgn = -1.0 if side == 0 else 1.0  # left contact at y < 0
-                # unit normal (rail -> wheel) and lateral tangent of the contact plane
+                # Kalker's contact frame (creep module notes): normal n from rail into wheel,
+                # lateral axis t = n x e_x, so that (e_x, t, n) is right-handed
                 ny, nz = -sgn * sa, -ca
-                ty, tz = ca, -sgn * sa
+                ty, tz = nz, -ny
                 omega = v0 / r0 - vpitch
                 xi = 1.0 - rad / r0 * (1.0 - vpitch * r0 / v0) - vyaw * yc / v0
                 slip_y = vy - v0 * psi - vroll * rad - vyr - v0 * dyi[side]
@@ -201,6 +202,7 @@ class CoupledSystem:
                 o[O["XI"]] = xi
                 o[O["ETA"]] = eta
                 o[O["SPIN"]] = spin
+                o[O["MZ"]] = mn
         return Fout, out
 
     def accelerations(self, X, V, groups, x_car, x_window0):
