@@ -70,25 +70,33 @@ _TABLE_A_GT_B = np.array(
     ]
 )  # fmt: skip
 _NU_NODES = np.array([0.0, 0.25, 0.5])
-# C33 (spin moment): no copy of Table E.3's C33 columns was found with the search tools. The only
-# published-source numbers found are a single column at nu = 0.3 (linear blend 0.8 C(0.25) +
-# 0.2 C(0.5) of Kalker's table; its C11/C22/C23 columns reproduce that blend of the numbers
-# above exactly), in a public Python port of Zhai's vehicle-track program (GitHub, file with
-# class ContactMechanics, tables _Cij_table1/_Cij_table2). Same row order as above.
-_C33_NU = 0.3
-_C33_A_LT_B = np.array([8.964, 4.548, 3.112, 2.41, 1.988, 1.716, 1.52, 1.38, 1.27, 1.184])
-_C33_A_GT_B = np.array([0.4664, 0.549, 0.6284, 0.7074, 0.7852, 0.8638, 0.9424, 1.0228, 1.1, 1.184])
+# C33 (spin moment), Kalker (1990) Table E.3 at nu = 0.25, as transcribed in public railway codes
+# (collected in the project's research notes on C33). Same row order as above.
+_C33_025_A_LT_B = np.array([8.28, 4.27, 2.96, 2.32, 1.93, 1.68, 1.50, 1.37, 1.27, 1.19])
+_C33_025_A_GT_B = np.array([0.526, 0.601, 0.674, 0.747, 0.819, 0.892, 0.965, 1.04, 1.11, 1.19])
+# A published nu = 0.3 column (a public Python port of Zhai's vehicle-track program, class
+# ContactMechanics, tables _Cij_table1/_Cij_table2) is the blend 0.8 C(0.25) + 0.2 C(0.5) of
+# Kalker's table: its C11/C22/C23 entries reproduce that blend of the numbers above exactly. Its
+# C33 entries therefore give Kalker's nu = 0.5 column as C(0.5) = 5 C(0.3) - 4 C(0.25).
+_C33_030_A_LT_B = np.array([8.964, 4.548, 3.112, 2.41, 1.988, 1.716, 1.52, 1.38, 1.27, 1.184])
+_C33_030_A_GT_B = np.array([0.4664, 0.549, 0.6284, 0.7074, 0.7852, 0.8638, 0.9424, 1.0228, 1.1,
+                            1.184])
+_C33_050_A_LT_B = 5.0 * _C33_030_A_LT_B - 4.0 * _C33_025_A_LT_B
+_C33_050_A_GT_B = 5.0 * _C33_030_A_GT_B - 4.0 * _C33_025_A_GT_B
+_C33_NU = np.array([0.25, 0.5])
 
 AOB_MIN, AOB_MAX = 0.1, 10.0
 
 
 def _table_nodes():
-    """Nodes ln(a/b) and ln C (19 x 10: C11, C22, C23 at 3 nu each, then C33) for the spline."""
+    """Nodes ln(a/b) and ln C (19 x 11: C11, C22, C23 at 3 nu each, then C33 at nu = 0.25 and
+    0.5) for the spline."""
     aob = np.concatenate([_G_ROWS, 1.0 / _G_ROWS[-2::-1]])
     lt = _TABLE_A_LT_B.transpose(1, 0, 2).reshape(10, 9)  # row, (coef, nu)
     gt = _TABLE_A_GT_B.transpose(1, 0, 2).reshape(10, 9)[-2::-1]
-    c33 = np.concatenate([_C33_A_LT_B, _C33_A_GT_B[-2::-1]])
-    values = np.column_stack([np.vstack([lt, gt]), c33])
+    c33 = [np.concatenate([lt_, gt_[-2::-1]]) for lt_, gt_ in
+           ((_C33_025_A_LT_B, _C33_025_A_GT_B), (_C33_050_A_LT_B, _C33_050_A_GT_B))]
+    values = np.column_stack([np.vstack([lt, gt]), *c33])
     return np.log(aob), np.log(values)
 
 
@@ -112,9 +120,10 @@ def kalker_coefficients(a_over_b, poisson_ratio):
     """Kalker's creepage coefficients ``(c11, c22, c23, c33)`` for ellipticity ``a/b``.
 
     Interpolated in Kalker (1990) Table E.3: cubic spline of ln C in ln(a/b) over the table nodes
-    0.1 <= a/b <= 10, and, for C11, C22, C23, a quadratic through nu = 0, 0.25, 0.5 applied to
-    1/C (the compliance, smoother in nu; CONTACT's linrol does the same). Limitation: C33 is
-    available here only at nu = 0.3 (see module notes) and is used for every nu.
+    0.1 <= a/b <= 10, and in nu on 1/C (the compliance, smoother in nu; CONTACT's linrol does
+    the same): for C11, C22, C23 a quadratic through nu = 0, 0.25, 0.5; for C33, known at
+    nu = 0.25 and 0.5 only, the line through them (extended below 0.25: in the slender-patch
+    limit 1/C33 = 16 (1 - nu) (a/b) / pi^2 is exactly linear in nu; Kalker 1990, App. E).
     """
     aob = np.asarray(a_over_b, dtype=float)
     nu = np.asarray(poisson_ratio, dtype=float)
@@ -132,7 +141,8 @@ def kalker_coefficients(a_over_b, poisson_ratio):
     for i in range(3):
         comp = sum(w[j] / vals[..., 3 * i + j] for j in range(3))
         out.append(1.0 / comp)
-    out.append(vals[..., 9])
+    w50 = (nu - _C33_NU[0]) / (_C33_NU[1] - _C33_NU[0])
+    out.append(1.0 / ((1.0 - w50) / vals[..., 9] + w50 / vals[..., 10]))
     return tuple(_out(c) for c in out)
 
 

@@ -36,8 +36,17 @@ PUBLISHED_CIJ = [
     (2.0, 0.5, 6.11, 5.56, 2.96),
     (10.0, 0.0, 10.7, 10.7, 12.2),
 ]
-# C33 at nu = 0.3 (a/b = 1 and a/b = 0.5), from the only table found (see creep.py notes).
-PUBLISHED_C33 = [(1.0, 1.184), (0.5, 1.988), (2.0, 0.7852)]
+# C33, Kalker (1990) Table E.3 at nu = 0.25 (a/b rows, then b/a rows as a/b = 1/g), and the
+# nu = 0.5 column that follows from the published nu = 0.3 blend 0.8 C(0.25) + 0.2 C(0.5):
+# C(0.5) = 5 C(0.3) - 4 C(0.25), e.g. a/b = 0.1: 5 * 8.964 - 4 * 8.28 = 11.70.
+PUBLISHED_C33 = [(0.1, 0.25, 8.28), (0.5, 0.25, 1.93), (1.0, 0.25, 1.19), (1 / 0.9, 0.25, 1.11),
+                 (2.0, 0.25, 0.819), (10.0, 0.25, 0.526),
+                 (0.1, 0.5, 11.70), (1.0, 0.5, 1.16), (2.0, 0.5, 5 * 0.7852 - 4 * 0.819),
+                 (10.0, 0.5, 0.228)]
+# the published nu = 0.3 column (a linear blend in C, where the model interpolates 1/C as for
+# C11..C23); rows a/b > 2 are left out: there C(0.25) / C(0.5) reaches 2.3 and the blends differ
+# by up to 11 %
+PUBLISHED_C33_NU03 = [(0.1, 8.964), (0.5, 1.988), (1.0, 1.184), (2.0, 0.7852)]
 
 
 @pytest.mark.parametrize("aob, nu, c11, c22, c23", PUBLISHED_CIJ)
@@ -46,9 +55,27 @@ def test_kalker_coefficients_published_entries(aob, nu, c11, c22, c23):
     assert got[:3] == pytest.approx((c11, c22, c23), rel=1e-9)
 
 
-@pytest.mark.parametrize("aob, c33", PUBLISHED_C33)
-def test_kalker_c33_entries(aob, c33):
-    assert kalker_coefficients(aob, 0.3)[3] == pytest.approx(c33, rel=1e-9)
+@pytest.mark.parametrize("aob, nu, c33", PUBLISHED_C33)
+def test_kalker_c33_table_entries(aob, nu, c33):
+    assert kalker_coefficients(aob, nu)[3] == pytest.approx(c33, rel=1e-9)
+
+
+@pytest.mark.parametrize("aob, c33", PUBLISHED_C33_NU03)
+def test_kalker_c33_between_nodes_near_the_published_blend(aob, c33):
+    # 1/C linear in nu against C linear in nu: they differ by under 2.5 % at nu = 0.3
+    assert kalker_coefficients(aob, 0.3)[3] == pytest.approx(c33, rel=0.025)
+    lo, hi = sorted(kalker_coefficients(aob, nu)[3] for nu in (0.25, 0.5))
+    assert lo <= kalker_coefficients(aob, 0.3)[3] <= hi
+
+
+def test_kalker_c33_follows_the_slender_ellipse_limit_in_nu():
+    """C33 -> pi^2 / (16 (1 - nu) g) for g = a/b -> 0: at g = 0.1 within 7 % for every nu,
+    the extension below nu = 0.25 included (table: +0.7 % at 0.25, -5.2 % at 0.5)."""
+    nu = np.linspace(0.0, 0.5, 11)
+    c33 = np.asarray(kalker_coefficients(0.1, nu)[3])
+    limit = np.pi**2 / (16 * (1 - nu) * 0.1)
+    assert np.all(np.abs(c33 / limit - 1) < 0.07)
+    assert np.all(np.diff(c33) > 0)  # C33 grows with nu at a/b = 0.1, as in Table E.3
 
 
 def test_kalker_coefficients_smooth_between_nodes():
