@@ -18,7 +18,9 @@ from vtcd.cli.common import config_argument, set_option, write_netcdf
 @click.option("--plot", "plot_dir", type=click.Path(file_okay=False, path_type=Path),
               default=None, help="Write the standard figures into this folder.")
 @click.option("--quiet", is_flag=True, help="No progress bar and no summary table.")
-def group(config, output, assignments, plot_dir, quiet):
+@click.option("--export-measured", "measured_csv", type=click.Path(path_type=Path), default=None,
+              help="Also write the under-wheel channels as a measured CSV (vtcd estimate).")
+def group(config, output, assignments, plot_dir, quiet, measured_csv):
     """Run the coupled simulation (default: the paper's case, 300 km/h over 500 m of slab
     track with TB/T 3352 irregularities and rail-pad stiffness normal with CV 0.2)."""
     from vtcd.runconfig import build, config_text, draw_fields, finish, merged_config
@@ -32,6 +34,10 @@ def group(config, output, assignments, plot_dir, quiet):
     wall = time.perf_counter() - t0
     ds = finish(ds.isel(sample=0, drop=True), prep, config_text(cfg), wall)
     write_netcdf(ds, output)
+    if measured_csv is not None:
+        from vtcd.estimation.measured import export_measured
+
+        click.echo(f"measured channels: {export_measured(ds, measured_csv)}")
     if not quiet:
         from rich.console import Console
 

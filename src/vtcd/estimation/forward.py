@@ -1,0 +1,108 @@
+"""The one place where estimation reaches the forward model.
+
+Everything the estimators need from the coupled simulation goes through these few functions:
+reading a run configuration, building the simulation once, running a batch of per-pad fields
+(samples as columns) and reading the wheels' and pads' positions in the user's line
+coordinates (x = 0 where recording starts, car-body centre).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from vtcd.errors import VtcdError
+
+TARGETS = ("pad.stiffness_z", "cam.stiffness_z")
+
+
+@dataclass
+class Forward:
+    """A built forward model and what estimation reads from it."""
+
+    prepared: Any           # the run-config builder's result (simulation + config + offset)
+    config: dict
+
+    @property
+    def simulation(self):
+        return self.prepared.simulation
+
+    @property
+    def x_offset(self) -> float:
+        return float(self.prepared.x_offset)
+
+    @property
+    def pad_x(self) -> np.ndarray:
+        """Pad positions (m) in user coordinates."""
+        return np.asarray(self.simulation.line_pad_x, dtype=float) - self.x_offset
+
+    @property
+    def pad_spacing(self) -> float:
+        return float(self.simulation.params["pad.spacing"])
+
+    @property
+    def wheel_x(self) -> np.ndarray:
+        """Wheelset positions relative to the car-body centre (m), wheelset 1 first."""
+        veh = self.simulation.vehicle
+        return np.array([veh.body(w).position[0] for w in veh.wheelsets], dtype=float)
+
+    @property
+    def speed(self) -> float:
+        return float(self.simulation.settings.speed)
+
+    @property
+    def length(self) -> float:
+        return float(self.simulation.settings.length)
+
+    def record_x(self) -> np.ndarray:
+        """Car-body centre positions (m, user coordinates) of a run's records."""
+        s = self.simulation.settings
+        steps = self.simulation.record_steps()
+        return steps * s.dt * s.speed - s.run_in
+
+    def nominal(self, key: str) -> float:
+        value = self.simulation.params[key]
+        if callable(value) or np.ndim(value) != 0:
+            raise VtcdError(f"{key} is given as a field in the configuration; give one number "
+                            "(the prior's centre) for estimation")
+        return float(value)
+
+    def prior_table(self, key: str) -> dict:
+        """The configuration's ``[random."key"]`` table (the prior's family and range), or {}."""
+        return dict((self.config.get("random") or {}).get(key, {}))
+
+    def simulate(self, key: str, values: np.ndarray, progress: bool = False):
+        """Run a batch: ``values`` (S, n_pads) of ``key``; an xarray Dataset with a leading
+        ``sample`` dimension and ``vehicle_position`` in user coordinates."""
+        values = np.atleast_2d(np.asarray(values, dtype=float))
+        ds = self.simulation.run({key: values}, n_samples=values.shape[0], progress=progress)
+        ds["vehicle_position"] = ds["vehicle_position"] - self.x_offset
+        return ds
+
+    def truth_fields(self) -> dict[str, np.ndarray]:
+        """The fields a single ``vtcd run`` of this configuration uses (sample 0)."""
+        from vtcd.runconfig import draw_fields
+
+        return draw_fields(self.prepared, [0])
+
+
+def load_config(path=None, assignments=()) -> dict:
+    """Defaults, then the file, then ``--set`` entries, as for ``vtcd run``."""
+    from vtcd.runconfig import merged_config
+
+    return merged_config(path, list(assignments))
+
+
+def build_forward(cfg: dict) -> Forward:
+    from vtcd.runconfig import build
+
+    return Forward(build(cfg), cfg)
+
+
+def finish_run(ds, forward: Forward, wall: float):
+    """A single run's Dataset in user coordinates, as ``vtcd run`` writes it."""
+    from vtcd.runconfig import config_text, finish
+
+    return finish(ds, forward.prepared, config_text(forward.config), wall)
