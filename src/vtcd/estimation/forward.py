@@ -83,9 +83,9 @@ class Forward:
 
     def truth_fields(self) -> dict[str, np.ndarray]:
         """The fields a single ``vtcd run`` of this configuration uses (sample 0)."""
-        from vtcd.runconfig import draw_fields
+        from vtcd.ensemble.spec import draw_run_fields
 
-        return draw_fields(self.prepared, [0])
+        return draw_run_fields(self.prepared, [0])
 
 
 def load_config(path=None, assignments=()) -> dict:
