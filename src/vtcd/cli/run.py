@@ -25,7 +25,9 @@ from vtcd.cli.common import (
               default=None, help="Write the standard figures into this folder.")
 @overwrite_option
 @click.option("--quiet", is_flag=True, help="No progress bar and no summary table.")
-def group(config, output, assignments, plot_dir, overwrite, quiet):
+@click.option("--export-measured", "measured_csv", type=click.Path(path_type=Path), default=None,
+              help="Also write the under-wheel channels as a measured CSV (vtcd estimate).")
+def group(config, output, assignments, plot_dir, overwrite, quiet, measured_csv):
     """Run the coupled simulation (default: the paper's case, 300 km/h over 500 m of slab
     track with TB/T 3352 irregularities and rail-pad stiffness normal with CV 0.2)."""
     from vtcd.config import check_output
@@ -33,12 +35,18 @@ def group(config, output, assignments, plot_dir, overwrite, quiet):
     from vtcd.plotting.runs import STANDARD_FIGURES
 
     dataset_output(output, overwrite, DATASET_SUFFIXES)
+    if measured_csv is not None:
+        check_output(measured_csv, (".csv",), overwrite, "measured CSV")
     if plot_dir is not None:
         for name in STANDARD_FIGURES:
             check_output(plot_dir / name, (".png",), overwrite, "figure")
     built = build(config, list(assignments))
     ds = built.run(progress=not quiet)
     write_dataset(ds, output)
+    if measured_csv is not None:
+        from vtcd.estimation.measured import export_measured
+
+        click.echo(f"measured channels: {export_measured(ds, measured_csv)}")
     if not quiet:
         from rich.console import Console
 
