@@ -252,3 +252,24 @@ def test_any_set_item_is_accepted_or_a_one_line_error(item):
         assert "\n" not in str(exc)
         return
     assert RunConfig.from_text(cfg.to_toml()) == cfg
+
+
+SECTION_NAMES_OR_TEXT = st.sampled_from(["line", "run", "irregularity", "record", "contact",
+                                         "track", "vehicle", "random"]) | st.text(max_size=8)
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.dictionaries(SECTION_NAMES_OR_TEXT,
+                       st.dictionaries(st.text(max_size=12), VALUES, max_size=3) | VALUES,
+                       max_size=3))
+def test_any_table_is_accepted_or_a_one_line_error(raw):
+    try:
+        cfg = RunConfig.from_mapping(raw)
+        cfg.track_parameters()
+    except ParameterError as exc:
+        assert "\n" not in str(exc)
+        return
+    except VtcdError as exc:  # a track value out of its range, from the parameter set
+        assert "\n" not in str(exc)
+        return
+    assert RunConfig.from_text(cfg.to_toml()) == cfg

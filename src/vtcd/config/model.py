@@ -49,7 +49,7 @@ from vtcd.config.sections import (
     random_tables,
     typed_section,
 )
-from vtcd.config.toml_text import dumps
+from vtcd.config.toml_text import dumps, key_text
 from vtcd.config.values import section_keys, section_table, unknown_key
 from vtcd.errors import ParameterError
 
@@ -195,7 +195,8 @@ def _unknown_section(name: str, siblings: Mapping[str, set]) -> ParameterError:
     home = [s for s, keys in siblings.items() if name in keys]
     if home:
         return ParameterError(f"{name!r} is a key of [{home[0]}]; write it under [{home[0]}]")
-    return ParameterError(f"unknown section [{name}]; valid: {', '.join(SECTION_NAMES)}")
+    return ParameterError(f"unknown section [{key_text(name)}]; valid: "
+                          f"{', '.join(SECTION_NAMES)}")
 
 
 # --------------------------------------------------------------------------------------------
@@ -234,11 +235,11 @@ def _unknown_assignment(key: str, value: Any, track_keys) -> ParameterError:
 
     home = [s for s, c in TYPED_SECTIONS.items() if key in section_keys(c)]
     if home:
-        return ParameterError(f"--set {key}=...: {key!r} is a key of [{home[0]}]; write "
+        return ParameterError(f"--set {key!r}: {key!r} is a key of [{home[0]}]; write "
                               f"{home[0]}.{key}={value!r}")
     close = difflib.get_close_matches(key, sorted(track_keys), n=2, cutoff=0.6)
     hint = f"did you mean {' or '.join(close)}? " if close else ""
-    return ParameterError(f"--set {key}=...: not a track key nor SECTION.KEY; {hint}use a track "
+    return ParameterError(f"--set {key!r}: not a track key nor SECTION.KEY; {hint}use a track "
                           f"key such as pad.stiffness_z, or SECTION.KEY with SECTION one of "
                           f"{', '.join(SECTION_NAMES)}")
 
@@ -259,7 +260,7 @@ def _set_random(raw: dict, key: str, rest: str, value: Any) -> None:
         return
     name, _, entry = rest.rpartition(".")
     if not name or entry not in RANDOM_TABLE_KEYS:
-        raise ParameterError(f"--set {key}: write random.GROUP.KEY.ENTRY=VALUE with ENTRY one "
+        raise ParameterError(f"--set {key!r}: write random.GROUP.KEY.ENTRY=VALUE with ENTRY one "
                              f"of {', '.join(RANDOM_TABLE_KEYS)}, e.g. "
                              "random.pad.stiffness_z.cv=0.2")
     if "random" not in raw:  # start from the defaults, as the file would have left them

@@ -8,6 +8,7 @@
 
 from __future__ import annotations
 
+import json
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -185,7 +186,7 @@ class RandomTable:
         from vtcd.params import schema
         from vtcd.params.core import unknown_key_error
 
-        where = f'[random."{key}"]'
+        where = f"[random.{json.dumps(key)}]"
         if key not in schema("track"):
             raise ParameterError(f"{where}: {unknown_key_error(key, sorted(schema('track')))}")
         if not isinstance(table, Mapping):
@@ -194,7 +195,7 @@ class RandomTable:
         values = {}
         for name, value in table.items():
             if name not in RANDOM_TABLE_KEYS:
-                raise unknown_key(f'random."{key}"', name, RANDOM_TABLE_KEYS)
+                raise unknown_key(f"random.{json.dumps(key)}", name, RANDOM_TABLE_KEYS)
             if name == "params":
                 if not isinstance(value, Mapping):
                     raise ParameterError(f"{where} params must be a table of scipy parameters, "
