@@ -251,14 +251,30 @@ def verify_store(path: str | Path) -> Damage:
         n = ds.sizes["sample"]
         chunk = int(ds["run_status"].encoding.get("chunks", (n,))[0]) or n
         outputs = set(covers) - set(ds.attrs.get("field_variables", "").split(", "))
-        layout = {name: _array_meta(path, name) for name in ["run_status", CHECKSUM_VAR, *covers]}
-        for k, start in enumerate(range(0, n, chunk)):
-            sl = slice(start, min(start + chunk, n))
-            missing = [name for name, meta in layout.items()
-                       if not _chunk_exists(path, name, meta, k)]
-            _verify_chunk(ds, sl, covers, [m for m in missing if m not in outputs],
-                          [m for m in missing if m in outputs], damage)
+    names = ["run_status", CHECKSUM_VAR, *covers]
+    layout = {name: _array_meta(path, name) for name in names}
+    arrays = _zarr_arrays(path, names)  # raw reads: these variables carry no encoding
+    for k, start in enumerate(range(0, n, chunk)):
+        sl = slice(start, min(start + chunk, n))
+        missing = [name for name, meta in layout.items()
+                   if not _chunk_exists(path, name, meta, k)]
+        _verify_chunk(arrays, sl, covers, [m for m in missing if m not in outputs],
+                      [m for m in missing if m in outputs], damage)
     return damage
+
+
+def zarr_kwargs() -> dict:
+    """Keyword arguments that make zarr-python 3 read and write the Zarr format 2."""
+    import zarr
+
+    return {"zarr_format": 2} if int(zarr.__version__.split(".")[0]) >= 3 else {}
+
+
+def _zarr_arrays(path: Path, names: list[str]) -> dict:
+    import zarr
+
+    group = zarr.open_group(str(path), mode="r", **zarr_kwargs())
+    return {name: group[name] for name in names}
 
 
 def _array_meta(path: Path, name: str) -> dict:
@@ -281,7 +297,7 @@ def _chunk_exists(path: Path, name: str, meta: dict, k: int) -> bool:
                for rest in itertools.product(*grid))
 
 
-def _verify_chunk(ds: xr.Dataset, sl: slice, covers: list[str], missing: list[str],
+def _verify_chunk(arrays: dict, sl: slice, covers: list[str], missing: list[str],
                   missing_outputs: list[str], damage: Damage) -> None:
     idx = range(sl.start, sl.stop)
     if missing:
@@ -290,7 +306,7 @@ def _verify_chunk(ds: xr.Dataset, sl: slice, covers: list[str], missing: list[st
     values = {}
     for name in ["run_status", CHECKSUM_VAR, *covers]:
         try:
-            values[name] = np.asarray(ds[name].isel(sample=sl).values)
+            values[name] = np.asarray(arrays[name][sl.start:sl.stop])
         except CHUNK_READ_ERRORS as exc:
             damage.add(idx, f"unreadable chunk of {name} ({_one_line(exc)[:60]})")
             return

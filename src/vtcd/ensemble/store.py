@@ -24,7 +24,7 @@ import numpy as np
 import xarray as xr
 
 from vtcd import __version__
-from vtcd.ensemble.integrity import (CHECKSUM_VAR, changed_inputs, open_store,
+from vtcd.ensemble.integrity import (CHECKSUM_VAR, changed_inputs, open_store, zarr_kwargs,
                                      sample_checksums)
 from vtcd.ensemble.spec import EnsembleSpec, FieldPoints, draw_fields
 from vtcd.ensemble.status import (MESSAGE_CHARS, RESERVED, STATUS_BATCH_ERROR, STATUS_NOT_RUN,
@@ -63,9 +63,7 @@ class EnsembleSummary:
 
 
 def _zarr_kwargs() -> dict:
-    import zarr
-
-    return {"zarr_format": 2} if int(zarr.__version__.split(".")[0]) >= 3 else {}
+    return zarr_kwargs()
 
 
 def _write_kwargs() -> dict:
