@@ -241,3 +241,24 @@ def test_dynamic_errors_are_one_line(runner, config, tmp_path):
                                      "--length", "20"])
     assert res.exit_code == 2 and "--kind static" in res.output
     assert not (tmp_path / "x.zarr").exists()
+
+
+def test_fixed_per_pad_values_of_the_configuration_reach_every_sample(tmp_path):
+    """A per-pad file in [track] is the same in every sample, beside the random key: the
+    ensemble's sample 0 is the single run of the same configuration, value for value."""
+    import vtcd
+
+    cfg = tmp_path / "run.toml"
+    cfg.write_text(CONFIG)
+    x = vtcd.build(cfg, SETS).line_pad_x
+    cam = np.where(np.arange(x.size) % 3 == 0, 1.2e8, 2.4e8)  # every third pad softer
+    np.savetxt(tmp_path / "cam.csv", cam)
+    cfg.write_text(CONFIG + '[track]\ncam.stiffness_z = "cam.csv"\n')
+    store = tmp_path / "fixed.zarr"
+    ensemble(str(cfg), "-n", "1", "--batch", "1", "--seed", str(SEED), "-o", str(store))
+    with xr.open_zarr(store) as ds:
+        ens = ds.isel(sample=0).load()
+    np.testing.assert_array_equal(ens["cam_stiffness_z"].values, cam)
+    one = vtcd.run(cfg, set=SETS)
+    for name in ("wheel_rail_force_z", "pad_stiffness_z", "cam_stiffness_z"):
+        np.testing.assert_array_equal(one[name].values, ens[name].values, err_msg=name)
