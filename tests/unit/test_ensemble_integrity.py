@@ -240,3 +240,17 @@ def test_a_store_replaced_before_the_first_write_stops_the_run(reference, tmp_pa
                        spec({"random": RANDOM}), victim, progress=False)
     same_values(reference, victim)
     assert not lock_path(victim).exists()
+
+
+def test_an_unreadable_lock_is_refused_while_young_and_taken_over_when_old(reference, tmp_path):
+    store = tmp_path / "empty-lock.zarr"
+    shutil.copytree(reference, store)
+    lock = lock_path(store)
+    lock.write_text("")  # as a process killed between creating and writing it leaves it
+    run = lambda: E.run_ensemble(E.StaticRunner({"random": RANDOM}, length=LENGTH),  # noqa: E731
+                                 spec({"random": RANDOM}), store, resume=True, progress=False)
+    with pytest.raises(E.StoreLocked, match="being taken by another process"):
+        run()
+    old = lock.stat().st_mtime - 60.0
+    os.utime(lock, (old, old))
+    assert run().n_ok == N and not lock.exists()

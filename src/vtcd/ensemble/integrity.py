@@ -21,6 +21,7 @@ import itertools
 import json
 import os
 import socket
+import time
 import tomllib
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -37,6 +38,7 @@ __all__ = ["StoreDamaged", "StoreLocked", "StoreLock", "StoreIdentity", "Damage"
            "open_store", "repair_metadata"]
 
 CHECKSUM_VAR = "sample_checksum"
+UNREADABLE_LOCK_AGE = 10.0  # s: an empty or broken lock file older than this is stale
 CHUNK_READ_ERRORS = (Exception,)  # a corrupt chunk raises whatever its codec raises
 
 
@@ -367,7 +369,9 @@ class StoreLock:
                 fd = os.open(self.path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
             except FileExistsError:
                 owner = self._owner()
-                if owner is not None and not _is_stale(owner):
+                if owner is None:  # released meanwhile: try again
+                    continue
+                if not _is_stale(owner):
                     raise StoreLocked(self._refusal(owner)) from None
                 self.took_over = owner
                 self._remove_stale(owner)
@@ -385,20 +389,27 @@ class StoreLock:
         except FileNotFoundError:
             return None
         except (OSError, ValueError):
-            return {"pid": None, "host": None, "started": "?", "unreadable": True}
+            try:
+                age = time.time() - self.path.stat().st_mtime
+            except OSError:
+                age = 0.0
+            return {"pid": None, "host": None, "started": "?", "unreadable": True, "age": age}
         return owner if isinstance(owner, dict) else {"pid": None, "host": None}
 
-    def _remove_stale(self, owner: dict | None) -> None:
-        if owner is not None and owner.get("unreadable"):
-            raise StoreLocked(f"the lock file {self.path} is unreadable: if no vtcd process "
-                              "uses this store, remove the file")
+    def _remove_stale(self, owner: dict) -> None:
+        """Remove the lock of a process that is gone (if it is still that lock)."""
         try:
-            if owner is None or self._owner() == owner:
+            current = self._owner()
+            if current is not None and (current == owner or current.get("unreadable")):
                 self.path.unlink()
         except FileNotFoundError:
             pass
 
     def _refusal(self, owner: dict) -> str:
+        if owner.get("unreadable"):
+            return (f"{self.store} is being taken by another process (its lock file "
+                    f"{self.path} is not written yet); try again, or remove the file if it "
+                    f"stays unreadable for more than {UNREADABLE_LOCK_AGE:g} s")
         where = (f"process {owner.get('pid')} on host {owner.get('host')}, since "
                  f"{owner.get('started')}")
         hint = ("wait for it to finish" if owner.get("host") == socket.gethostname() else
@@ -420,9 +431,10 @@ class StoreLock:
 
 
 def _is_stale(owner: dict) -> bool:
-    """The owner ran on this host and its process is gone."""
+    """The owner ran on this host and its process is gone (or it left an unreadable lock file
+    more than UNREADABLE_LOCK_AGE seconds ago: killed while writing it)."""
     if owner.get("unreadable"):
-        return True
+        return owner.get("age", 0.0) > UNREADABLE_LOCK_AGE
     pid = owner.get("pid")
     if owner.get("host") != socket.gethostname() or not isinstance(pid, int):
         return False
