@@ -56,6 +56,12 @@ class Forward:
     def length(self) -> float:
         return float(self.simulation.settings.length)
 
+    @property
+    def config_text(self) -> str:
+        from vtcd.runconfig import config_text
+
+        return config_text(self.config)
+
     def record_x(self) -> np.ndarray:
         """Car-body centre positions (m, user coordinates) of a run's records."""
         s = self.simulation.settings

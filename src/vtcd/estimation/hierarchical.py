@@ -1,0 +1,192 @@
+"""From a per-pad map with its noise covariance to theta = (family, mean, CV, correlation length).
+
+Model: the map m (N/m, one value per pad) is the field k plus the map's estimation error,
+m = k + e, e ~ N(0, C) with C the map's likelihood covariance (no prior). The field has mean mu,
+standard deviation sigma and the triangular correlation rho(d) = max(0, 1 - d / L_c) of
+``vtcd.fields.Triangular``.
+
+* Moments and correlation length: the Gaussian hierarchical model m ~ N(mu 1, sigma^2 R(L_c) + C).
+  With a flat prior on mu it integrates out exactly; the posterior over (sigma / mu, L_c) is
+  evaluated on a grid (flat in ln CV and in L_c). The map's noise is thereby deconvolved from the
+  spread: the naive spread of m would overstate the CV by the noise variance.
+  90 % intervals are equal-tailed quantiles of the posterior (the mean's posterior is a mixture
+  of the per-cell normals). These are intervals for the parameters of the process that drew the
+  field (a finite line's own mean and CV lie inside them too).
+* Family: the composite likelihood of the pads under each eq.-18 family convolved with each pad's
+  noise, maximised over (mean, CV); Akaike weights exp(-AIC / 2), the log-likelihoods scaled by
+  the effective number of independent pads (n / max(1, L_c / spacing)) because neighbours of a
+  correlated field do not count as independent evidence.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import linalg, optimize, stats
+
+from vtcd.errors import VtcdError
+from vtcd.fields import make_marginal
+
+FAMILIES = ("normal", "lognormal", "uniform")
+LC_GRID = (0.0, 1.0, 1.5, 2.0, 3.0, 4.0, 5.0, 7.5, 10.0)  # m; below one pad spacing = 0
+
+
+@dataclass
+class Theta:
+    family: str
+    family_probabilities: dict
+    mean: float                      # N/m, of the estimated distribution
+    cv: float                        # 1, of the estimated distribution (std / mean)
+    cv_eq18: float                   # the family's eq.-18 CV parameter (normal-quantile CV)
+    mean_eq18: float                 # the family's eq.-18 mean parameter (N/m)
+    correlation_length: float        # m
+    mean_interval_90: tuple
+    cv_interval_90: tuple
+    correlation_length_interval_90: tuple
+    pdf_x: np.ndarray
+    pdf: np.ndarray
+    naive_cv: float                  # spread of the map alone (no noise deconvolution)
+
+    def as_dict(self) -> dict:
+        d = dict(self.__dict__)
+        d["pdf_x"], d["pdf"] = self.pdf_x.tolist(), self.pdf.tolist()
+        return d
+
+
+def triangular(x: np.ndarray, length: float) -> np.ndarray:
+    if length <= 0:
+        return np.eye(x.size)
+    d = np.abs(x[:, None] - x[None, :])
+    return np.maximum(0.0, 1.0 - d / length)
+
+
+def _lc_cells(m, C, R, sigmas):
+    """ln p(m | sigma, R) with mu integrated out (flat prior), and mu's posterior mean and
+    variance, for every sigma at once: with C v = lambda R v (V' R V = I),
+    V' (sigma^2 R + C) V = sigma^2 I + Lambda, so each sigma costs O(n)."""
+    lam, V = linalg.eigh(C, R)
+    lam = np.maximum(lam, 0.0)
+    logdet_R = 2 * np.sum(np.log(np.diag(linalg.cholesky(R, lower=True))))
+    a, b = V.T @ np.ones(m.size), V.T @ m
+    d = sigmas[:, None] ** 2 + lam[None, :]          # (n_sigma, n)
+    info = np.sum(a**2 / d, axis=1)
+    ab = np.sum(a * b / d, axis=1)
+    q = np.sum(b**2 / d, axis=1) - ab**2 / info
+    logdet = np.sum(np.log(d), axis=1) + logdet_R
+    return -0.5 * (logdet + q + np.log(info)), ab / info, 1.0 / info
+
+
+def moment_posterior(m, C, x, cv_grid=None, lc_grid=LC_GRID):
+    """Grid posterior over (CV, L_c) (flat in ln CV and L_c); weights and per-cell mean
+    posteriors (sigma = cv * mean(map) on the grid)."""
+    m = np.asarray(m, float)
+    scale = float(np.mean(m))
+    mn, Cn = m / scale, C / scale**2           # work in units of the map's mean
+    cv_grid = np.geomspace(0.002, 0.6, 600) if cv_grid is None else np.asarray(cv_grid)
+    shape = (cv_grid.size, len(lc_grid))
+    logp, mus, vs = np.empty(shape), np.empty(shape), np.empty(shape)
+    for j, lc in enumerate(lc_grid):
+        logp[:, j], mus[:, j], vs[:, j] = _lc_cells(mn, Cn, triangular(x, lc), cv_grid)
+    w = np.exp(logp - np.max(logp))
+    w /= w.sum()
+    return cv_grid, np.asarray(lc_grid, float), w, mus * scale, vs * scale**2
+
+
+def _weighted_quantiles(values, weights, qs):
+    order = np.argsort(values)
+    v, c = values[order], np.cumsum(weights[order])
+    c /= c[-1]
+    return [float(np.interp(q, c, v)) for q in qs]
+
+
+def _family_loglik(kind, mean, cv, m, sd):
+    """Sum over pads of ln of the family's density convolved with N(0, sd_j^2)."""
+    try:
+        marg = make_marginal(kind, mean, cv)
+    except VtcdError:
+        return -np.inf
+    lo, hi = marg.ppf(1e-6), marg.ppf(1 - 1e-6)
+    grid = np.linspace(lo - 6 * sd.max(), hi + 6 * sd.max(), 500)
+    f = marg.pdf(grid)
+    dk = grid[1] - grid[0]
+    dens = stats.norm.pdf((m[:, None] - grid[None, :]) / sd[:, None]) / sd[:, None]
+    p = dens @ f * dk
+    return float(np.sum(np.log(np.maximum(p, 1e-300))))
+
+
+def family_weights(m, sd, mean, cv, n_eff_scale: float):
+    """Composite log-likelihood per family at the estimated actual mean, maximised over the
+    family's eq.-18 CV near the moment estimate; Akaike weights (one fitted parameter each)."""
+    out = {}
+    for kind in FAMILIES:
+        c0 = cv_eq18_from_cv(kind, cv)
+
+        def neg(c, kind=kind):
+            mean18 = mean / _mean_ratio(kind, c)
+            return -_family_loglik(kind, mean18, c, m, sd)
+
+        res = optimize.minimize_scalar(neg, bounds=(0.5 * c0, min(1.5 * c0, 0.42)),
+                                       method="bounded", options={"xatol": 1e-3 * c0})
+        out[kind] = (-res.fun * n_eff_scale, mean / _mean_ratio(kind, res.x), float(res.x))
+    ll = np.array([out[k][0] for k in FAMILIES])
+    w = np.exp(ll - ll.max())
+    w /= w.sum()
+    return {k: float(p) for k, p in zip(FAMILIES, w)}, out
+
+
+def _mean_ratio(kind: str, cv18: float) -> float:
+    """Actual mean / eq.-18 mean parameter of a family (1 for normal and uniform)."""
+    return float(make_marginal(kind, 1.0, cv18).mean())
+
+
+def cv_eq18_from_cv(kind: str, cv: float) -> float:
+    """The eq.-18 CV parameter whose family has this actual std / mean."""
+    if kind == "normal" or cv <= 0:
+        return float(cv)
+
+    def actual(c):
+        mg = make_marginal(kind, 1.0, c)
+        return mg.std() / mg.mean()
+
+    hi = 0.4 if kind == "uniform" else 0.42
+    if actual(hi) < cv:
+        return hi
+    return float(optimize.brentq(lambda c: actual(c) - cv, 1e-4, hi))
+
+
+def estimate_theta(k_map, cov_log, x, spacing: float, rng=None, n_draws: int = 4000) -> Theta:
+    """theta from the map (N/m) and the covariance of ln k (delta method to N/m)."""
+    k_map = np.asarray(k_map, float)
+    if k_map.size < 8:
+        raise VtcdError(f"{k_map.size} pads in the map; a distribution needs at least 8 "
+                        "(measure a longer line)")
+    # delta method with the map's mean square, not each pad's own value: weights that follow
+    # each pad's noisy estimate would bias the mean low
+    C = cov_log * np.mean(k_map**2)
+    cv_g, lc_g, w, mus, vs = moment_posterior(k_map, C, np.asarray(x, float))
+    rng = np.random.default_rng(0) if rng is None else rng
+    flat = w.ravel()
+    cells = rng.choice(flat.size, size=n_draws, p=flat)
+    mu_draw = mus.ravel()[cells] + np.sqrt(vs.ravel()[cells]) * rng.standard_normal(n_draws)
+    i_cv, i_lc = np.unravel_index(cells, w.shape)
+    # the grid is in units of the map's average: sigma = cv_grid * mean(map)
+    sigma_draw = cv_g[i_cv] * np.mean(k_map)
+    cv_draw = sigma_draw / mu_draw
+    lc_draw = lc_g[i_lc]
+    mean = float(np.median(mu_draw))
+    cv = float(np.median(cv_draw))
+    lc_marg = w.sum(axis=0)
+    lc = float(lc_g[np.argmax(lc_marg)])
+    n_eff_scale = 1.0 / max(1.0, lc / spacing)
+    sd = np.sqrt(np.diag(C))
+    probs, fits = family_weights(k_map, sd, mean, cv, n_eff_scale)
+    family = max(probs, key=probs.get)
+    cv18 = cv_eq18_from_cv(family, cv)
+    marg = make_marginal(family, mean / _mean_ratio(family, cv18), cv18)
+    pdf_x = np.linspace(marg.ppf(1e-4), marg.ppf(1 - 1e-4), 401)
+    return Theta(family, probs, mean, cv, cv18, mean / _mean_ratio(family, cv18), lc,
+                 tuple(_weighted_quantiles(mu_draw, np.ones(n_draws), (0.05, 0.95))),
+                 tuple(_weighted_quantiles(cv_draw, np.ones(n_draws), (0.05, 0.95))),
+                 tuple(_weighted_quantiles(lc_draw, np.ones(n_draws), (0.05, 0.95))),
+                 pdf_x, marg.pdf(pdf_x), float(np.std(k_map) / np.mean(k_map)))

@@ -1,0 +1,325 @@
+"""Per-pad stiffness map by Gauss-Newton on the coupled model (DESIGN.md section 9).
+
+The measured response y (rail displacement or wheel-rail force under the wheels) is compared
+with the coupled simulation Z(t | k) of the known vehicle, speed and irregularity on a line
+whose pads have the stiffness map k. The irregularity-only response Z(t | Omega) is the
+simulation with uniform pads; every residual y - Z(t | k) is thus free of the irregularity's
+own dynamics, which the model carries.
+
+Unknowns: theta_j = ln k_j for every pad that some wheel passes during the record.
+
+Jacobian. A pad's stiffness changes the response under a wheel only while that wheel (or the
+other wheel of its bogie, through the rail) is within a few metres of it; measured on this model
+the influence of one pad lies within xi = x_wheel - x_pad in [-3, 10] m (bending of the rail
+ahead, the passing wheel's dynamics behind). So pads ``n_colours`` apart (more than 13 m) never
+act on the same record: one batch of ``n_colours`` simulations, each with every
+``n_colours``-th pad scaled by exp(delta), gives the whole finite-difference Jacobian of the
+coupled model (a coloured Jacobian); a record is attributed to the one perturbed pad of its
+colour whose xi lies in the window.
+
+Step. Levenberg-Marquardt-damped Gauss-Newton with a weak Gaussian prior on theta (centre the
+configuration's value, standard deviation ``prior_sd``), per-variable noise sigma given or
+estimated from the residual. The posterior covariance (J' W J + P^-1)^-1 at the last iterate
+is the map's uncertainty; its likelihood part (J' W J)^-1 feeds the hierarchical step.
+
+Before the map, a one-parameter fit of the uniform level (two simulations per step) brings the
+starting point to the line's average stiffness.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from vtcd.errors import VtcdError
+from vtcd.estimation.measured import Measured, on_records
+
+WINDOW = (-3.0, 10.0)   # m: influence window of one pad in xi = x_wheel - x_pad (see module doc)
+
+
+@dataclass
+class MapSettings:
+    delta: float = 0.05          # ln-stiffness perturbation of the finite differences
+    max_iter: int = 6
+    tol: float = 0.1             # stop when every ln-k step is below tol posterior sd
+    prior_sd: float = 1.0        # weak prior on ln k around the configuration's value
+    edge_sd: float = 0.2         # prior on ln k of the pads no wheel passes (nuisance)
+    max_step: float = 0.5        # largest ln-k change per iteration
+    level_iter: int = 4
+    window: tuple[float, float] = WINDOW
+
+
+@dataclass
+class PadMap:
+    pad_x: np.ndarray            # (n,) m, user coordinates, only the pads the data see
+    pad_index: np.ndarray        # (n,) indices into the line's pads
+    log_k: np.ndarray            # (n,) posterior mean of ln k
+    cov: np.ndarray              # (n, n) posterior covariance of ln k
+    cov_likelihood: np.ndarray   # (n, n) (J' W J)^-1: the map's noise covariance, no prior
+    sigma: dict[str, float]      # noise standard deviation per variable (SI)
+    n_simulations: int
+    iterations: int
+    history: list = field(default_factory=list)
+    baseline: dict = field(default_factory=dict)   # Z(t | Omega) per channel (uniform pads)
+    fitted: dict = field(default_factory=dict)     # Z(t | k) per channel, last iterate
+    measured: dict = field(default_factory=dict)
+    full_log_k: np.ndarray | None = None           # ln k on every line pad (others: start)
+
+    @property
+    def stiffness(self) -> np.ndarray:
+        return np.exp(self.log_k)
+
+    @property
+    def stiffness_std(self) -> np.ndarray:
+        """Delta-method standard deviation of k (N/m)."""
+        return np.exp(self.log_k) * np.sqrt(np.diag(self.cov))
+
+
+class _Cache:
+    """Finished simulations on disk, keyed by their inputs, so a restarted estimate reuses them."""
+
+    def __init__(self, folder: Path | None, tag: str):
+        self.folder = Path(folder) if folder is not None else None
+        self.tag = tag
+        if self.folder is not None:
+            self.folder.mkdir(parents=True, exist_ok=True)
+
+    def _path(self, values: np.ndarray) -> Path | None:
+        if self.folder is None:
+            return None
+        h = hashlib.sha1(self.tag.encode() + np.ascontiguousarray(values).tobytes()).hexdigest()
+        return self.folder / f"sim-{h[:20]}.npz"
+
+    def get(self, values):
+        p = self._path(values)
+        if p is not None and p.is_file():
+            with np.load(p) as z:
+                return {k: z[k] for k in z.files}
+        return None
+
+    def put(self, values, arrays):
+        p = self._path(values)
+        if p is not None:
+            tmp = p.with_suffix(".tmp.npz")
+            np.savez(tmp, **arrays)
+            tmp.replace(p)
+
+
+class MapProblem:
+    """Measured channels on the simulation's records, and the batched forward model."""
+
+    def __init__(self, forward, key: str, measured: Measured, sigma=None,
+                 settings: MapSettings = MapSettings(), cache_dir=None, progress=None):
+        self.fw, self.key, self.settings = forward, key, settings
+        self.channels = measured.channels
+        self.variables = sorted({c.variable for c in self.channels})
+        self.x_rec = forward.record_x()
+        vals, self.mask = on_records(measured, self.x_rec, forward.length, forward.pad_spacing)
+        self.y = {n: v[self.mask] for n, v in vals.items()}
+        self.sigma_given = _sigma_per_variable(sigma, self.variables)
+        self.k0 = forward.nominal(key)
+        self.pad_x_all = forward.pad_x
+        self.wheel_x = forward.wheel_x
+        self.active, self.colours = self._colouring()
+        self.n_sims = 0
+        self.cache = _Cache(cache_dir, f"{forward.config_text}|{key}")
+        self.progress = progress or (lambda msg: None)
+
+    # -------------------------------------------------------------- structure
+    def _colouring(self):
+        lo, hi = self.settings.window
+        xr = self.x_rec[self.mask]
+        reach = [(xr.min() + w - hi, xr.max() + w - lo) for w in self.wheel_x]
+        px = self.pad_x_all
+        active = np.zeros(px.size, bool)
+        for a, b in reach:
+            active |= (px >= a) & (px <= b)
+        idx = np.flatnonzero(active)
+        if idx.size == 0:
+            raise VtcdError("no pad lies under the measured stretch; check x and line.length")
+        # pads some wheel runs over during the record; the others act only through the rail's
+        # bending near the record's ends and are nuisance parameters
+        passed = (px[idx] >= xr.min() + self.wheel_x.min() - 1e-9) & \
+            (px[idx] <= xr.max() + self.wheel_x.max() + 1e-9)
+        self.passed = passed
+        n_col = int(np.ceil((hi - lo) / self.fw.pad_spacing - 1e-9)) + 1
+        return idx, n_col
+
+    def _simulate(self, log_k_line: np.ndarray) -> dict[str, np.ndarray]:
+        """Channels (S, n_records_in_mask) for a batch of ln-k lines (S, n_pads)."""
+        values = np.exp(log_k_line)
+        got = self.cache.get(values)
+        if got is None:
+            t0 = time.perf_counter()
+            ds = self.fw.simulate(self.key, values)
+            if np.any(ds["run_status"].values != 0):
+                raise VtcdError("a simulation of the estimate diverged; the measured record may "
+                                "not fit the configuration (speed, vehicle, irregularity)")
+            got = {}
+            for c in self.channels:
+                arr = ds[c.variable].sel(wheelset=c.wheelset, side=c.side).values
+                got[c.name] = np.asarray(arr, dtype=float)[:, self.mask]
+            self.cache.put(values, got)
+            self.progress(f"  {values.shape[0]} simulations in {time.perf_counter() - t0:.1f} s")
+        self.n_sims += values.shape[0]
+        return got
+
+    def jacobian(self, sims: dict, log_k_line: np.ndarray):
+        """Sparse d y / d ln k (rows: channels x records, columns: active pads) from a batch
+        whose sample 0 is the base and sample 1 + c has colour c scaled by exp(delta)."""
+        import scipy.sparse as sp
+
+        lo, hi = self.settings.window
+        px = self.pad_x_all
+        col_of = -np.ones(px.size, int)
+        col_of[self.active] = np.arange(self.active.size)
+        xr = self.x_rec[self.mask]
+        n_r = xr.size
+        rows, cols, vals = [], [], []
+        for ci, ch in enumerate(self.channels):
+            base = sims[ch.name][0]
+            pos = xr + self.wheel_x[ch.wheelset - 1]
+            for c in range(self.colours):
+                pads = self.active[self.active % self.colours == c]
+                if pads.size == 0:
+                    continue
+                k = np.searchsorted(px[pads], pos - lo, side="right") - 1
+                ok = k >= 0
+                j = pads[np.clip(k, 0, None)]
+                xi = pos - px[j]
+                ok &= (xi >= lo) & (xi <= hi)
+                r = np.flatnonzero(ok)
+                d = (sims[ch.name][1 + c][r] - base[r]) / self.settings.delta
+                rows.append(ci * n_r + r)
+                cols.append(col_of[j[r]])
+                vals.append(d)
+        rows, cols, vals = (np.concatenate(a) for a in (rows, cols, vals))
+        return sp.csr_matrix((vals, (rows, cols)), shape=(len(self.channels) * n_r,
+                                                          self.active.size))
+
+    def batch(self, log_k_line: np.ndarray) -> np.ndarray:
+        """Base line plus one line per colour with that colour's active pads perturbed."""
+        out = np.repeat(log_k_line[None], 1 + self.colours, axis=0)
+        for c in range(self.colours):
+            pads = self.active[self.active % self.colours == c]
+            out[1 + c, pads] += self.settings.delta
+        return out
+
+    def residual(self, sims: dict, sample: int = 0) -> np.ndarray:
+        return np.concatenate([self.y[c.name] - sims[c.name][sample] for c in self.channels])
+
+    def row_variable(self) -> np.ndarray:
+        n_r = int(self.mask.sum())
+        return np.repeat([self.variables.index(c.variable) for c in self.channels], n_r)
+
+
+def _sigma_per_variable(sigma, variables):
+    if sigma is None:
+        return None
+    if isinstance(sigma, dict):
+        missing = [v for v in variables if v not in sigma]
+        if missing:
+            raise VtcdError(f"noise sigma missing for {', '.join(missing)}")
+        return {v: float(sigma[v]) for v in variables}
+    if len(variables) > 1:
+        raise VtcdError("one --noise value for channels of different units; measure one "
+                        "variable at a time or give sigma per variable")
+    if not float(sigma) > 0:
+        raise VtcdError(f"--noise {sigma!r} must be a positive standard deviation (SI)")
+    return {variables[0]: float(sigma)}
+
+
+def _noise(problem: MapProblem, r: np.ndarray, dof: float) -> np.ndarray:
+    """Per-row noise sigma: given, else the residual's RMS per variable (dof-corrected)."""
+    var_rows = problem.row_variable()
+    sig = np.empty(len(problem.variables))
+    for i, v in enumerate(problem.variables):
+        if problem.sigma_given is not None:
+            sig[i] = problem.sigma_given[v]
+        else:
+            rv = r[var_rows == i]
+            frac = rv.size / r.size
+            sig[i] = np.sqrt(np.sum(rv**2) / max(rv.size - frac * dof, 1.0))
+    return sig[var_rows], dict(zip(problem.variables, sig.tolist()))
+
+
+def fit_level(problem: MapProblem, log_k_line: np.ndarray) -> np.ndarray:
+    """Gauss-Newton on one uniform ln-k offset of the active pads (two simulations a step)."""
+    s = problem.settings
+    act = problem.active
+    for _ in range(s.level_iter):
+        b = np.repeat(log_k_line[None], 2, axis=0)
+        b[1, act] += s.delta
+        sims = problem._simulate(b)
+        r = problem.residual(sims)
+        g = (problem.residual(sims, 0) - problem.residual(sims, 1)) / s.delta
+        w = 1.0 / _noise(problem, r, 1)[0] ** 2
+        step = float(np.sum(w * g * r) / max(np.sum(w * g * g), 1e-300))
+        step = float(np.clip(step, -s.max_step, s.max_step))
+        log_k_line = log_k_line.copy()
+        log_k_line[act] += step
+        problem.progress(f"level: ln k {log_k_line[act].mean():.4f} "
+                         f"(k = {np.exp(log_k_line[act].mean()):.4g} N/m), step {step:+.4f}")
+        if abs(step) < 2e-3:
+            break
+    return log_k_line
+
+
+def estimate_map(problem: MapProblem, log_k_start: np.ndarray | None = None) -> PadMap:
+    """Levenberg-Marquardt Gauss-Newton on the ln-k map; posterior covariance at the end."""
+    s = problem.settings
+    theta_p = np.log(problem.k0)
+    line = np.full(problem.pad_x_all.size, theta_p) if log_k_start is None else log_k_start.copy()
+    baseline_sims = problem._simulate(line[None])
+    baseline = {c.name: baseline_sims[c.name][0] for c in problem.channels}
+    line = fit_level(problem, line)
+    act = problem.active
+    p_inv = np.where(problem.passed, 1.0 / s.prior_sd**2, 1.0 / s.edge_sd**2)
+    lam, history, it = 1e-2, [], 0   # mild Levenberg-Marquardt damping
+    best = None
+    for it in range(1, s.max_iter + 1):
+        sims = problem._simulate(problem.batch(line))
+        r = problem.residual(sims)
+        J = problem.jacobian(sims, line)
+        sig_rows, sig = _noise(problem, r, act.size)
+        score = float(np.sum(np.log(list(sig.values()))))  # sum of ln RMS per variable
+        if best is not None and score > best[0] - 1e-4:
+            problem.progress(f"iteration {it}: residual no longer falls; keeping iteration "
+                             f"{best[1]}")
+            break
+        w = 1.0 / sig_rows**2
+        th = line[act]
+        JW = J.multiply(w[:, None]).tocsr()
+        H = (J.T @ JW).toarray()
+        g = JW.T @ r - p_inv * (th - theta_p)
+        A = H + np.diag(p_inv)
+        best = (score, it, line, A, H, sig, {c.name: sims[c.name][0] for c in problem.channels})
+        step = np.linalg.solve(A + lam * np.diag(np.diag(A)), g)
+        step = np.clip(step, -s.max_step, s.max_step)
+        sd = np.sqrt(np.diag(np.linalg.inv(A)))
+        largest = float(np.abs(step[problem.passed]).max())
+        relative = float(np.abs(step / sd)[problem.passed].max())
+        history.append({"iteration": it, "rms": {v: float(x) for v, x in sig.items()},
+                        "max_step": largest})
+        problem.progress(f"iteration {it}: residual RMS "
+                         + ", ".join(f"{v} {x:.4g}" for v, x in sig.items())
+                         + f"; largest ln-k step {largest:.4f} ({relative:.2f} sd)")
+        if relative < s.tol:
+            break
+        line = line.copy()
+        line[act] += step
+    # the best iterate: its map, covariance and fit (its step was below tol, or the next
+    # iterate fitted worse, or the budget ended)
+    _, it, line, A, H, sig, fitted = best
+    cov = np.linalg.inv(A)
+    # the map's noise covariance without the weak prior on the passed pads (the nuisance
+    # pads keep theirs)
+    cov_like = np.linalg.inv(H + np.diag(np.where(problem.passed, 0.0, p_inv)))
+    keep = np.flatnonzero(problem.passed)
+    return PadMap(problem.pad_x_all[act][keep], act[keep], line[act][keep],
+                  cov[np.ix_(keep, keep)], cov_like[np.ix_(keep, keep)], sig, problem.n_sims,
+                  it, history, baseline, fitted, problem.y, line)
