@@ -29,6 +29,7 @@ COMMANDS: dict[str, str] = {
     "irregularity": "vtcd.cli.irregularity",
     "plot": "vtcd.cli.plot",
     "study": "vtcd.cli.study",
+    "estimate": "vtcd.cli.estimate",
 }
 
 

@@ -36,7 +36,7 @@ from pathlib import Path
 import numpy as np
 
 from vtcd.errors import VtcdError
-from vtcd.estimation.measured import Measured, on_records
+from vtcd.estimation.measured import VARIABLES, Measured, on_records
 
 WINDOW = (-3.0, 10.0)   # m: influence window of one pad in xi = x_wheel - x_pad (see module doc)
 
@@ -45,7 +45,7 @@ WINDOW = (-3.0, 10.0)   # m: influence window of one pad in xi = x_wheel - x_pad
 class MapSettings:
     delta: float = 0.05          # ln-stiffness perturbation of the finite differences
     max_iter: int = 6
-    tol: float = 0.1             # stop when every ln-k step is below tol posterior sd
+    tol: float = 1.0             # last step: every ln-k step below tol posterior sd
     prior_sd: float = 1.0        # weak prior on ln k around the configuration's value
     edge_sd: float = 0.2         # prior on ln k of the pads no wheel passes (nuisance)
     max_step: float = 0.5        # largest ln-k change per iteration
@@ -150,7 +150,8 @@ class MapProblem:
         return idx, n_col
 
     def _simulate(self, log_k_line: np.ndarray) -> dict[str, np.ndarray]:
-        """Channels (S, n_records_in_mask) for a batch of ln-k lines (S, n_pads)."""
+        """Channels (S, n_records_in_mask) for a batch of ln-k lines (S, n_pads); every
+        under-wheel channel of the batch is kept on disk for a restart or another selection."""
         values = np.exp(log_k_line)
         got = self.cache.get(values)
         if got is None:
@@ -160,13 +161,17 @@ class MapProblem:
                 raise VtcdError("a simulation of the estimate diverged; the measured record may "
                                 "not fit the configuration (speed, vehicle, irregularity)")
             got = {}
-            for c in self.channels:
-                arr = ds[c.variable].sel(wheelset=c.wheelset, side=c.side).values
-                got[c.name] = np.asarray(arr, dtype=float)[:, self.mask]
+            for var in VARIABLES:
+                arr = ds[var].transpose("sample", "time", "wheelset", "side").values
+                for wi, w in enumerate(ds["wheelset"].values):
+                    for si, side in enumerate(ds["side"].values):
+                        got[f"{var}_w{int(w)}_{side}"] = np.asarray(arr[:, :, wi, si],
+                                                                    dtype=np.float32)
             self.cache.put(values, got)
             self.progress(f"  {values.shape[0]} simulations in {time.perf_counter() - t0:.1f} s")
         self.n_sims += values.shape[0]
-        return got
+        return {c.name: np.asarray(got[c.name], dtype=float)[:, self.mask]
+                for c in self.channels}
 
     def jacobian(self, sims: dict, log_k_line: np.ndarray):
         """Sparse d y / d ln k (rows: channels x records, columns: active pads) from a batch
@@ -297,7 +302,8 @@ def estimate_map(problem: MapProblem, log_k_start: np.ndarray | None = None) -> 
         H = (J.T @ JW).toarray()
         g = JW.T @ r - p_inv * (th - theta_p)
         A = H + np.diag(p_inv)
-        best = (score, it, line, A, H, sig, {c.name: sims[c.name][0] for c in problem.channels})
+        fit = {c.name: sims[c.name][0] for c in problem.channels}
+        best = (score, it, line, A, H, sig, fit)
         step = np.linalg.solve(A + lam * np.diag(np.diag(A)), g)
         step = np.clip(step, -s.max_step, s.max_step)
         sd = np.sqrt(np.diag(np.linalg.inv(A)))
@@ -308,10 +314,17 @@ def estimate_map(problem: MapProblem, log_k_start: np.ndarray | None = None) -> 
         problem.progress(f"iteration {it}: residual RMS "
                          + ", ".join(f"{v} {x:.4g}" for v, x in sig.items())
                          + f"; largest ln-k step {largest:.4f} ({relative:.2f} sd)")
-        if relative < s.tol:
-            break
         line = line.copy()
         line[act] += step
+        if relative < s.tol:
+            # a step within the map's uncertainty: take it without another batch, the fit
+            # moved along the Jacobian
+            moved = J @ step
+            n_r = int(problem.mask.sum())
+            fit = {c.name: fit[c.name] + moved[i * n_r:(i + 1) * n_r]
+                   for i, c in enumerate(problem.channels)}
+            best = (score, it, line, A, H, sig, fit)
+            break
     # the best iterate: its map, covariance and fit (its step was below tol, or the next
     # iterate fitted worse, or the budget ended)
     _, it, line, A, H, sig, fitted = best

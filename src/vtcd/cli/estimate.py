@@ -1,0 +1,148 @@
+"""`vtcd estimate`: the track's stiffness distribution from a measured record.
+
+``vtcd estimate MEASURED CONFIG [options]`` estimates; ``vtcd estimate check`` runs the blind
+checks on synthetic cases with hidden truths.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import click
+
+from vtcd.cli.common import set_option
+
+
+class _DefaultCommandGroup(click.Group):
+    """A group whose first argument, when not a sub-command, goes to the default command."""
+
+    default = "file"
+
+    def parse_args(self, ctx, args):
+        if args and args[0] not in self.commands and args[0] not in ("-h", "--help"):
+            args = [self.default, *args]
+        return super().parse_args(ctx, args)
+
+
+@click.group("estimate", cls=_DefaultCommandGroup)
+def group():
+    """Estimate the rail-pad (or CAM) stiffness distribution from a measured record:
+
+    vtcd estimate MEASURED.csv CONFIG.toml [--method map|paper] [--channel NAME ...]
+
+    MEASURED is a CSV (x or time column, then channels such as rail_displacement_z_w1_left) or a
+    `vtcd run` netCDF; CONFIG is the run configuration of the measurement (vehicle, speed, line,
+    irregularity). `vtcd estimate check` runs blind checks on synthetic cases."""
+
+
+def _noise_values(noise):
+    if not noise:
+        return None
+    out = {}
+    for item in noise:
+        if "=" in item:
+            k, v = item.split("=", 1)
+            out[k.strip()] = float(v)
+        else:
+            out["*"] = float(item)
+    if "*" in out:
+        if len(out) > 1:
+            raise click.BadParameter("give either one SIGMA or VARIABLE=SIGMA entries",
+                                     param_hint="--noise")
+        return out["*"]
+    return out
+
+
+@group.command("file", hidden=True)
+@click.argument("measured", type=click.Path(dir_okay=False, path_type=Path))
+@click.argument("config", required=False, type=click.Path(dir_okay=False, path_type=Path))
+@click.option("--channel", "channels", multiple=True, metavar="NAME",
+              help="Use only these channels (repeatable), e.g. rail_displacement_z_w1_left.")
+@click.option("--method", default="map", show_default=True,
+              type=click.Choice(["map", "paper"]),
+              help="map: per-pad Gauss-Newton map + hierarchical theta; paper: Section 3.")
+@click.option("--noise", multiple=True, metavar="SIGMA|VAR=SIGMA",
+              help="Measurement noise standard deviation (SI); default: from the residual.")
+@click.option("--target", default="pad.stiffness_z", show_default=True,
+              type=click.Choice(["pad.stiffness_z", "cam.stiffness_z"]))
+@click.option("-o", "--output", type=click.Path(path_type=Path), default=None,
+              help="Write the result as netCDF.")
+@click.option("--json", "as_json", is_flag=True, help="Print the result as JSON.")
+@click.option("--plot", "plot_dir", type=click.Path(file_okay=False, path_type=Path),
+              default=None, help="Write figures (map, PDF) into this folder.")
+@click.option("--cache", "cache_dir", type=click.Path(file_okay=False, path_type=Path),
+              default=Path(".vtcd-cache") / "estimate", show_default=True,
+              help="Finished simulations are kept here; a restarted estimate reuses them.")
+@click.option("--samples", "n_samples", type=int, default=None,
+              help="paper: number V of generator samples (default 32).")
+@click.option("--segments", type=int, default=None, help="paper: number A of time segments.")
+@click.option("--generator-cv", type=float, default=None,
+              help="paper: the generator's CV (default: the configuration's random table).")
+@set_option
+@click.option("--quiet", is_flag=True, help="No progress messages.")
+def estimate_file(measured, config, channels, method, noise, target, output, as_json,
+                  plot_dir, cache_dir, n_samples, segments, generator_cv, assignments, quiet):
+    from vtcd.estimation.api import estimate
+
+    progress = None if (quiet or as_json) else (lambda msg: click.echo(msg, err=True))
+    options = {}
+    if method == "paper":
+        options = {k: v for k, v in (("n_samples", n_samples), ("segments", segments),
+                                     ("generator_cv", generator_cv)) if v is not None}
+        options["cache_dir"] = cache_dir
+    res = estimate(measured, config, assignments=assignments, channels=list(channels) or None,
+                   method=method, noise=_noise_values(noise), target=target,
+                   cache_dir=cache_dir, progress=progress, **options)
+    if output is not None:
+        output.parent.mkdir(parents=True, exist_ok=True)
+        res.to_dataset().to_netcdf(output)
+    if plot_dir is not None:
+        from vtcd.estimation.plots import result_figures
+
+        for p in result_figures(res, plot_dir):
+            click.echo(f"figure {p}", err=True)
+    if as_json:
+        click.echo(json.dumps(res.as_dict(), indent=2))
+    else:
+        _summary(res, output)
+
+
+def _summary(res, output):
+    v = res.values
+    lo, hi = v["mean_interval_90"]
+    clo, chi = v["cv_interval_90"]
+    probs = ", ".join(f"{k} {p:.2f}" for k, p in v["family_probabilities"].items())
+    click.echo(f"method {v['method']}: {res.target} family {v['family']} ({probs})")
+    click.echo(f"  mean {v['mean']:.5g} N/m  (90 %: {lo:.5g} .. {hi:.5g})")
+    click.echo(f"  cv   {v['cv']:.4f}      (90 %: {clo:.4f} .. {chi:.4f})")
+    click.echo(f"  correlation length {v['correlation_length']:g} m")
+    for line in v.get("diagnostics", []):
+        click.echo(f"  {line}")
+    click.echo(f"  {v['n_simulations']} simulations, {v['wall_time_s']:.1f} s"
+               + (f"; wrote {output}" if output else ""))
+
+
+@group.command("check")
+@click.option("--cases", type=int, default=3, show_default=True)
+@click.option("--noise", type=float, default=0.02, show_default=True,
+              help="Noise standard deviation as a fraction of each channel's standard deviation.")
+@click.option("--length", type=float, default=60.0, show_default=True, help="Line length (m).")
+@click.option("--variable", type=click.Choice(["rail_displacement_z", "wheel_rail_force_z"]),
+              multiple=True, help="Measured variable(s) (default: both, one at a time).")
+@click.option("--methods", default="map", show_default=True,
+              help="Comma-separated methods to check (map, paper).")
+@click.option("--seed", type=int, default=2026, show_default=True)
+@click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path),
+              default=Path("results/estimate-check"), show_default=True)
+@click.option("--quiet", is_flag=True)
+def check(cases, noise, length, variable, methods, seed, out_dir, quiet):
+    """Blind checks: truths from a broad prior, measurements from a finer model (half the time
+    step, a longer window) plus noise, every method on each case."""
+    from vtcd.estimation.check import run_checks
+
+    progress = None if quiet else (lambda msg: click.echo(msg, err=True))
+    table = run_checks(cases, noise, length, list(variable) or None,
+                       [m.strip() for m in methods.split(",") if m.strip()], seed, out_dir,
+                       progress=progress)
+    click.echo(table)

@@ -1,0 +1,133 @@
+"""``estimate(measured, config, ...)``: the public entry point of track-state estimation.
+
+Methods:
+
+* ``map`` (default): per-pad stiffness map by Gauss-Newton on the coupled model
+  (:mod:`vtcd.estimation.padmap`), then theta from the map (:mod:`vtcd.estimation.hierarchical`).
+* ``paper``: the paper's Section 3 method (:mod:`vtcd.estimation.paper`).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from vtcd.errors import VtcdError
+from vtcd.estimation.forward import TARGETS, build_forward, load_config
+from vtcd.estimation.measured import Measured, read_measured
+
+METHODS = ("map", "paper")
+DEFAULT_CACHE = Path(".vtcd-cache") / "estimate"
+
+
+@dataclass
+class EstimateResult:
+    method: str
+    target: str
+    values: dict                               # the result fields (JSON-ready)
+    arrays: dict = field(default_factory=dict)  # per-pad and pdf arrays
+
+    def as_dict(self) -> dict:
+        out = dict(self.values)
+        out.update({k: np.asarray(v).tolist() for k, v in self.arrays.items()})
+        return out
+
+    def to_dataset(self):
+        import json
+
+        import xarray as xr
+
+        a = self.arrays
+        var = self.target.replace(".", "_")
+        data = {"pdf": (("pdf_x",), a["pdf"], {"units": "m/N", "long_name":
+                                                  f"estimated PDF of {self.target}"})}
+        coords = {"pdf_x": ("pdf_x", a["pdf_x"], {"units": "N/m"})}
+        if var in a:
+            coords["pad_x"] = ("pad", a["pad_x"], {"units": "m", "long_name": "pad position"})
+            data[var] = (("pad",), a[var], {"units": "N/m", "long_name": f"{self.target} map"})
+            data[var + "_std"] = (("pad",), a[var + "_std"],
+                                  {"units": "N/m", "long_name": "posterior standard deviation"})
+        attrs = {}
+        for k, v in self.values.items():
+            attrs[k] = json.dumps(v) if isinstance(v, (dict, list, tuple)) or v is None else v
+        return xr.Dataset(data, coords=coords, attrs=attrs)
+
+
+def prepare(measured, config=None, assignments=(), channels=None):
+    """The forward model of the configuration and the measured channels to use."""
+    cfg = load_config(config, assignments)
+    fw = build_forward(cfg)
+    m = measured if isinstance(measured, Measured) else read_measured(measured, fw.speed)
+    if channels:
+        m = m.select(channels)
+    return fw, m
+
+
+def estimate(measured, config=None, *, assignments=(), channels=None, method: str = "map",
+             noise=None, target: str = "pad.stiffness_z", cache_dir=DEFAULT_CACHE,
+             progress=None, **options) -> EstimateResult:
+    """Estimate the distribution of ``target`` along the line from a measured record."""
+    if method not in METHODS:
+        raise VtcdError(f"--method {method!r}: use one of {', '.join(METHODS)}")
+    if target not in TARGETS:
+        raise VtcdError(f"--target {target!r}: use one of {', '.join(TARGETS)}")
+    t0 = time.perf_counter()
+    fw, m = prepare(measured, config, assignments, channels)
+    if method == "map":
+        res = _map_method(fw, m, target, noise, cache_dir, progress, **options)
+    else:
+        from vtcd.estimation.paper import paper_method
+
+        res = paper_method(fw, m, target, noise=noise, progress=progress, **options)
+    res.values["wall_time_s"] = round(time.perf_counter() - t0, 2)
+    res.values["channels"] = [c.name for c in m.channels]
+    return res
+
+
+def _map_method(fw, m, target, noise, cache_dir, progress, **options):
+    from vtcd.estimation.hierarchical import estimate_theta
+    from vtcd.estimation.padmap import MapProblem, MapSettings, estimate_map
+
+    settings = MapSettings(**options)
+    if target == "cam.stiffness_z" and "window" not in options:
+        settings = MapSettings(**{**options, "window": (-9.0, 16.0)})
+    prob = MapProblem(fw, target, m, sigma=noise, settings=settings, cache_dir=cache_dir,
+                      progress=progress)
+    pm = estimate_map(prob)
+    th = estimate_theta(pm.stiffness, pm.cov_likelihood, pm.pad_x, fw.pad_spacing)
+    var = target.replace(".", "_")
+    values = {"method": "map", "target": target, "family": th.family,
+              "family_probabilities": th.family_probabilities, "mean": th.mean, "cv": th.cv,
+              "correlation_length": th.correlation_length,
+              "mean_interval_90": list(th.mean_interval_90),
+              "cv_interval_90": list(th.cv_interval_90),
+              "correlation_length_interval_90": list(th.correlation_length_interval_90),
+              "mean_eq18": th.mean_eq18, "cv_eq18": th.cv_eq18, "naive_cv": th.naive_cv,
+              "noise_sigma": pm.sigma, "n_simulations": pm.n_simulations,
+              "iterations": pm.iterations, "n_pads": int(pm.pad_x.size),
+              "predictive_check": predictive_check(pm)}
+    arrays = {"pdf_x": th.pdf_x, "pdf": th.pdf, "pad_x": pm.pad_x, var: pm.stiffness,
+              var + "_std": pm.stiffness_std}
+    return EstimateResult("map", target, values, arrays)
+
+
+def predictive_check(pm) -> dict:
+    """Residual RMS per variable: against the uniform-pad response Z(t | Omega) and against
+    the fitted map's response; with the estimated noise, the fit should leave only the noise."""
+    out = {}
+    by_var: dict[str, list] = {}
+    for name in pm.measured:
+        by_var.setdefault(name.rsplit("_w", 1)[0], []).append(name)
+    for var, names in by_var.items():
+        y = np.concatenate([pm.measured[n] for n in names])
+        z0 = np.concatenate([pm.baseline[n] for n in names])
+        zf = np.concatenate([pm.fitted[n] for n in names])
+        out[var] = {"rms_vs_uniform_pads": float(np.sqrt(np.mean((y - z0) ** 2))),
+                    "rms_vs_map": float(np.sqrt(np.mean((y - zf) ** 2))),
+                    "noise_sigma": float(pm.sigma[var]),
+                    "explained_fraction": float(1 - np.var(y - zf) / max(np.var(y - z0),
+                                                                         1e-300))}
+    return out
