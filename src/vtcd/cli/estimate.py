@@ -90,7 +90,6 @@ def estimate_file(measured, config, channels, method, noise, target, output, as_
     if method == "paper":
         options = {k: v for k, v in (("n_samples", n_samples), ("segments", segments),
                                      ("generator_cv", generator_cv)) if v is not None}
-        options["cache_dir"] = cache_dir
     res = estimate(measured, config, assignments=assignments, channels=list(channels) or None,
                    method=method, noise=_noise_values(noise), target=target,
                    cache_dir=cache_dir, progress=progress, **options)

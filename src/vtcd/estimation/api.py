@@ -81,7 +81,8 @@ def estimate(measured, config=None, *, assignments=(), channels=None, method: st
     else:
         from vtcd.estimation.paper import paper_method
 
-        res = paper_method(fw, m, target, noise=noise, progress=progress, **options)
+        res = paper_method(fw, m, target, noise=noise, progress=progress,
+                           cache_dir=cache_dir, **options)
     res.values["wall_time_s"] = round(time.perf_counter() - t0, 2)
     res.values["channels"] = [c.name for c in m.channels]
     return res

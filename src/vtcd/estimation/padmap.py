@@ -49,6 +49,7 @@ class MapSettings:
     prior_sd: float = 1.0        # weak prior on ln k around the configuration's value
     edge_sd: float = 0.2         # prior on ln k of the pads no wheel passes (nuisance)
     max_step: float = 0.5        # largest ln-k change per iteration
+    damping: float = 1e-2        # Levenberg-Marquardt factor on diag(J'WJ + P^-1)
     level_iter: int = 4
     window: tuple[float, float] = WINDOW
 
@@ -284,14 +285,16 @@ def estimate_map(problem: MapProblem, log_k_start: np.ndarray | None = None) -> 
     line = fit_level(problem, line)
     act = problem.active
     p_inv = np.where(problem.passed, 1.0 / s.prior_sd**2, 1.0 / s.edge_sd**2)
-    lam, history, it = 1e-2, [], 0   # mild Levenberg-Marquardt damping
+    lam, history, it = s.damping, [], 0
     best = None
     for it in range(1, s.max_iter + 1):
         sims = problem._simulate(problem.batch(line))
         r = problem.residual(sims)
         J = problem.jacobian(sims, line)
         sig_rows, sig = _noise(problem, r, act.size)
-        score = float(np.sum(np.log(list(sig.values()))))  # sum of ln RMS per variable
+        rows = problem.row_variable()
+        score = float(sum(np.log(np.sqrt(np.mean(r[rows == i] ** 2)) + 1e-300)
+                          for i in range(len(problem.variables))))  # sum of ln RMS per variable
         if best is not None and score > best[0] - 1e-4:
             problem.progress(f"iteration {it}: residual no longer falls; keeping iteration "
                              f"{best[1]}")

@@ -1,0 +1,86 @@
+"""Estimation on the coupled model: cases whose answer is known (short lines, small batches)."""
+
+import json
+
+import numpy as np
+import pytest
+
+from vtcd.estimation.api import estimate
+from vtcd.estimation.forward import build_forward, load_config
+from vtcd.estimation.measured import export_measured, read_measured
+
+SHORT = ["line.length=12", "line.run_in=10", "irregularity.spectrum=none", "run.seed=4"]
+
+
+def _measure(tmp_path, settings, variable="rail_displacement_z", noise=0.0, seed=0):
+    """A synthetic measurement: the model's own response to its sample-0 field, exported
+    through the measured CSV and read back (with optional white noise)."""
+    fw = build_forward(load_config(None, settings))
+    truth = fw.truth_fields()["pad.stiffness_z"][0]
+    ds = fw.simulate("pad.stiffness_z", truth[None]).isel(sample=0)
+    m = read_measured(export_measured(ds, tmp_path / "m.csv", [variable]))
+    rng = np.random.default_rng(seed)
+    for n in m.values:
+        m.values[n] = m.values[n] + noise * rng.standard_normal(m.x.size)
+    return fw, truth, m
+
+
+@pytest.mark.slow
+def test_map_recovers_the_noise_free_truth_pad_by_pad(tmp_path):
+    """Without irregularity and noise the response is the pads' alone: the Gauss-Newton map
+    must return the truth on every pad a wheel passes (sub-percent: the finite-difference
+    Jacobian and its 13 m window are the only approximations)."""
+    settings = SHORT + ["random.pad.stiffness_z.cv=0.15"]
+    fw, truth, m = _measure(tmp_path, settings)
+    res = estimate(m, None, assignments=[s for s in settings if not s.startswith("random")],
+                   cache_dir=tmp_path / "cache")
+    a = res.arrays
+    idx = np.searchsorted(fw.pad_x, a["pad_x"] - 1e-9)
+    err = a["pad_stiffness_z"] / truth[idx] - 1
+    assert np.median(np.abs(err)) < 0.002
+    assert np.sqrt(np.mean(err**2)) < 0.02      # the first pads, seen by one wheel only
+    assert res.values["n_simulations"] > 20
+    # the fit leaves (almost) nothing of the response to the pads
+    pc = res.values["predictive_check"]["rail_displacement_z"]
+    assert pc["rms_vs_map"] < 0.02 * pc["rms_vs_uniform_pads"]
+
+
+@pytest.mark.slow
+def test_paper_method_returns_its_generator(tmp_path):
+    """The paper's method where its assumptions hold (truth drawn from the generator) returns
+    the generator's CV; fed a generator CV of half the truth it returns that half: the weights
+    of eq. 16 choose among the generator's own draws (prior dominance)."""
+    settings = SHORT[:-1] + ["line.length=30", "run.seed=9", "random.pad.stiffness_z.cv=0.12"]
+    fw, truth, m = _measure(tmp_path, settings)
+    base = [s for s in settings if not s.startswith("random")]
+    kw = dict(assignments=base, method="paper", n_samples=8, segments=3, diagnose=False,
+              cache_dir=tmp_path / "c")
+    right = estimate(m, None, generator_cv=0.12, **kw).values
+    wrong = estimate(m, None, generator_cv=0.06, **kw).values
+    assert right["cv"] == pytest.approx(0.12, rel=0.25)
+    assert wrong["cv"] == pytest.approx(0.06, rel=0.25)    # the truth is 0.12
+
+
+@pytest.mark.slow
+def test_cli_run_export_and_estimate_json(tmp_path):
+    from click.testing import CliRunner
+
+    from vtcd.cli import cli
+
+    r = CliRunner()
+    sets = sum((["--set", s] for s in SHORT + ["random.pad.stiffness_z.cv=0.1"]), [])
+    out = r.invoke(cli, ["run", "-o", str(tmp_path / "r.nc"), "--quiet", "--export-measured",
+                         str(tmp_path / "m.csv"), *sets])
+    assert out.exit_code == 0, out.output
+    est = r.invoke(cli, ["estimate", str(tmp_path / "m.csv"), *sets, "--json", "--channel",
+                         "rail_displacement_z_w1_left", "--channel", "rail_displacement_z_w4_right",
+                         "--cache", str(tmp_path / "c"), "-o", str(tmp_path / "e.nc")])
+    assert est.exit_code == 0, est.output
+    d = json.loads(est.output)
+    for key in ("method", "family", "family_probabilities", "mean", "cv", "correlation_length",
+                "mean_interval_90", "cv_interval_90", "pdf_x", "pdf", "pad_x",
+                "pad_stiffness_z", "pad_stiffness_z_std", "n_simulations", "wall_time_s"):
+        assert key in d
+    assert d["mean_interval_90"][0] < d["mean"] < d["mean_interval_90"][1]
+    bad = r.invoke(cli, ["estimate", str(tmp_path / "m.csv"), "--set", "line.length=200"])
+    assert bad.exit_code != 0
