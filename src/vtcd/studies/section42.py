@@ -1,0 +1,114 @@
+"""The paper's Section 4.2: estimating the rail-pad stiffness distribution (Figures 12-15).
+
+Cases: normal pads (4e7 N/m) with CV 0.05, 0.10 and 0.20 on a TB/T 3352 irregularity with a fixed
+seed (Figure 12). Figure 13 sets the rail displacement under wheelset 1 for uniform pads
+Z(t | Omega), for the true field Z(t | X) and the range of the generator's samples Z(t | M_X).
+Figures 14 (from rail displacement) and 15 (from wheel-rail force) compare, per CV, the assumed
+(true) PDF with: the paper's method fed the true CV, the paper's method fed a wrong CV (0.10 for
+the 0.05 and 0.20 cases, 0.20 for the 0.10 case), and the per-pad map method; with the entropy
+differences H(estimate) - H(assumed) in nats (the paper reports 0.002, 0.01 and 0.008).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from vtcd.estimation.api import estimate
+from vtcd.estimation.check import pdf_metrics
+from vtcd.estimation.forward import build_forward, load_config
+from vtcd.estimation.measured import Channel, Measured
+from vtcd.fields import make_marginal
+
+CVS = (0.05, 0.10, 0.20)
+WRONG_CV = {0.05: 0.10, 0.10: 0.20, 0.20: 0.10}
+PAPER_ENTROPY_DIFFERENCE = {0.05: 0.002, 0.10: 0.01, 0.20: 0.008}   # Section 4.2, Fig. 14
+SEED = 42
+MEAN = 4.0e7
+
+
+def case_settings(length: float, cv: float) -> list[str]:
+    return [f"line.length={length:g}", f"run.seed={SEED}", f"pad.stiffness_z={MEAN:g}",
+            f"random.pad.stiffness_z.cv={cv:g}", "random.pad.stiffness_z.correlation_length=0"]
+
+
+def measure(length: float, cv: float):
+    """The 'measurement' of one case: the true field and the run's Dataset."""
+    fw = build_forward(load_config(None, case_settings(length, cv)))
+    field = fw.truth_fields()["pad.stiffness_z"][0]
+    ds = fw.simulate("pad.stiffness_z", field[None]).isel(sample=0)
+    return fw, field, ds
+
+
+def as_measured(ds, variable: str) -> Measured:
+    chans = [Channel(variable, w, s) for w in (1, 2, 3, 4) for s in ("left", "right")]
+    values = {c.name: np.asarray(ds[variable].sel(wheelset=c.wheelset, side=c.side).values,
+                                 float) for c in chans}
+    return Measured(np.asarray(ds["vehicle_position"].values, float), values, chans, "section42")
+
+
+def figure13(length: float, folder, n_samples: int = 8) -> Path:
+    """Rail displacement under wheelset 1 (left): Z(t|Omega), Z(t|X), range of Z(t|M_X)."""
+    from vtcd.estimation.paper import draw_generator, generator_table
+    from vtcd.plotting import pyplot, save_figure
+
+    fw, field, ds = measure(length, 0.20)
+    uniform = fw.simulate("pad.stiffness_z", np.full((1, field.size), MEAN)).isel(sample=0)
+    gen = draw_generator(fw, "pad.stiffness_z", generator_table(fw, "pad.stiffness_z"),
+                         n_samples, SEED + 1)
+    many = fw.simulate("pad.stiffness_z", gen)
+    sel = dict(wheelset=1, side="left")
+    x = ds["vehicle_position"].values
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(9, 3.4))
+    mx = many["rail_displacement_z"].sel(**sel).values * 1e3
+    ax.fill_between(x, mx.min(axis=0), mx.max(axis=0), color="0.8", label="Z(t|M_X) range")
+    ax.plot(x, uniform["rail_displacement_z"].sel(**sel) * 1e3, lw=0.8, label="Z(t|Omega)")
+    ax.plot(x, ds["rail_displacement_z"].sel(**sel) * 1e3, lw=0.8, label="Z(t|X), CV 0.20")
+    ax.set(xlabel="car-body position x (m)", ylabel="rail displacement (mm)",
+           title="Figure 13: rail vertical displacement, wheelset 1 left")
+    ax.legend(fontsize=8)
+    return save_figure(fig, Path(folder) / "figure13.png")
+
+
+def estimate_figure(variable: str, length: float, folder, n_samples: int = 16,
+                    segments: int = 8, cache_dir=None) -> dict:
+    """Figure 14 (rail_displacement_z) or 15 (wheel_rail_force_z): estimates per CV."""
+    from vtcd.plotting import pyplot, save_figure
+
+    folder = Path(folder)
+    number = 14 if variable == "rail_displacement_z" else 15
+    summary = {}
+    plt = pyplot()
+    fig, axes = plt.subplots(1, len(CVS), figsize=(12, 3.6))
+    for ax, cv in zip(axes, CVS):
+        fw, field, ds = measure(length, cv)
+        m = as_measured(ds, variable)
+        base = case_settings(length, cv)
+        runs = {"paper, true CV": dict(method="paper", generator_cv=cv),
+                f"paper, CV {WRONG_CV[cv]:g}": dict(method="paper", generator_cv=WRONG_CV[cv]),
+                "map": dict(method="map")}
+        truth = make_marginal("normal", MEAN, cv)
+        grid = np.linspace(truth.ppf(1e-4), truth.ppf(1 - 1e-4), 300)
+        ax.plot(grid / 1e6, truth.pdf(grid) * 1e6, "k", lw=2, label="assumed")
+        summary[cv] = {"field_mean": float(field.mean()),
+                       "field_cv": float(field.std() / field.mean()),
+                       "paper_entropy_difference": PAPER_ENTROPY_DIFFERENCE[cv]}
+        for label, kw in runs.items():
+            extra = {"n_samples": n_samples, "segments": segments, "diagnose": False} \
+                if kw["method"] == "paper" else {}
+            res = estimate(m, None, assignments=base, cache_dir=cache_dir, **kw, **extra)
+            met = pdf_metrics(res.arrays["pdf_x"], res.arrays["pdf"], truth)
+            summary[cv][label] = {"mean": res.values["mean"], "cv": res.values["cv"],
+                                  "cv_interval_90": res.values["cv_interval_90"], **met,
+                                  "n_simulations": res.values["n_simulations"]}
+            ax.plot(np.asarray(res.arrays["pdf_x"]) / 1e6, np.asarray(res.arrays["pdf"]) * 1e6,
+                    lw=1, label=f"{label} (dH {met['entropy_difference']:+.3f})")
+        ax.set(title=f"CV {cv:g}", xlabel="pad stiffness (MN/m)", ylabel="PDF (1/(MN/m))")
+        ax.legend(fontsize=6)
+    fig.suptitle(f"Figure {number}: estimated vs assumed PDF from {variable}")
+    save_figure(fig, folder / f"figure{number}.png")
+    (folder / f"figure{number}.json").write_text(json.dumps(summary, indent=2))
+    return summary

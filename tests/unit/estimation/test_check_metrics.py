@@ -1,0 +1,29 @@
+"""Blind-check metrics against closed forms."""
+
+import numpy as np
+import pytest
+
+from vtcd.estimation.check import draw_truth, pdf_metrics
+from vtcd.fields import make_marginal
+
+
+def test_wasserstein_and_entropy_of_two_normals():
+    """W1 between N(m1, s) and N(m2, s) is |m1 - m2|; H(N(., s2)) - H(N(., s1)) = ln(s2/s1)."""
+    a = make_marginal("normal", 4e7, 0.1)
+    x = np.linspace(2e7, 6e7, 2001)
+    shifted = make_marginal("normal", 4.2e7, 0.1 * 4e7 / 4.2e7)
+    m = pdf_metrics(x, shifted.pdf(x), a)
+    assert m["wasserstein_1"] == pytest.approx(2e6, rel=1e-3)
+    assert m["entropy_difference"] == pytest.approx(0.0, abs=1e-4)
+    wider = make_marginal("normal", 4e7, 0.15)
+    x = np.linspace(1e7, 7e7, 3001)
+    assert pdf_metrics(x, wider.pdf(x), a)["entropy_difference"] == pytest.approx(np.log(1.5),
+                                                                                  abs=1e-3)
+
+
+def test_truths_come_from_the_broad_prior():
+    rng = np.random.default_rng(0)
+    t = [draw_truth(rng) for _ in range(50)]
+    assert {x["distribution"] for x in t} == {"normal", "lognormal", "uniform"}
+    assert all(2e7 <= x["mean"] <= 6e7 and 0.03 <= x["cv"] <= 0.3 and
+               0 <= x["correlation_length"] <= 5 for x in t)
