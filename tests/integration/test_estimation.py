@@ -51,7 +51,7 @@ def test_paper_method_returns_its_generator(tmp_path):
     the generator's CV; fed a generator CV of half the truth it returns that half: the weights
     of eq. 16 choose among the generator's own draws (prior dominance)."""
     settings = SHORT[:-1] + ["line.length=30", "run.seed=9", "random.pad.stiffness_z.cv=0.12"]
-    fw, truth, m = _measure(tmp_path, settings)
+    _, _, m = _measure(tmp_path, settings)
     base = [s for s in settings if not s.startswith("random")]
     kw = dict(assignments=base, method="paper", n_samples=8, segments=3, diagnose=False,
               cache_dir=tmp_path / "c")

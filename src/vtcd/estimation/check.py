@@ -114,6 +114,13 @@ def score(res, truth: dict, pad_x, field) -> dict:
            "mean": v["mean"], "cv": v["cv"], "n_simulations": v["n_simulations"],
            "wall_time_s": v["wall_time_s"]}
     out.update(pdf_metrics(res.arrays["pdf_x"], res.arrays["pdf"], marg))
+    # against the line's own field (the pads the record covers): what the data can tell
+    lo, hi = pad_x[0], pad_x[-1]
+    if "pad_x" in res.arrays:
+        lo, hi = np.min(res.arrays["pad_x"]), np.max(res.arrays["pad_x"])
+    seen = field[(pad_x >= lo - 1e-9) & (pad_x <= hi + 1e-9)]
+    out["field_mean_error"] = v["mean"] / seen.mean() - 1
+    out["field_cv_error"] = v["cv"] / (seen.std() / seen.mean()) - 1
     if "pad_stiffness_z" in res.arrays:
         idx = np.searchsorted(pad_x, res.arrays["pad_x"] - 1e-9)
         err = res.arrays["pad_stiffness_z"] / field[idx] - 1
@@ -164,24 +171,27 @@ def _row_text(r) -> str:
             f"cv {100 * r['cv_error']:+6.1f} %  W1 {r['wasserstein_1']:.3g}  "
             f"dH {r['entropy_difference']:+.3f}  pad RMSE "
             f"{100 * r.get('pad_rmse', np.nan):.2f} %  covered {r['mean_covered']}/"
-            f"{r['cv_covered']}")
+            f"{r['cv_covered']}; vs the line's own field: mean "
+            f"{100 * r['field_mean_error']:+.2f} %, cv {100 * r['field_cv_error']:+.1f} %")
 
 
 def summary_table(rows) -> str:
     lines = ["variable             method  cases  |mean err|  |cv err|   W1 (N/m)  |dH|    "
-             "pad RMSE  cover mean  cover cv"]
+             "pad RMSE  cover mean  cover cv  |mean err| field  |cv err| field"]
     keys = sorted({(r["variable"], r["method"]) for r in rows})
     for var, method in keys:
         rs = [r for r in rows if r["variable"] == var and r["method"] == method]
 
-        def avg(k, f=abs):
-            return float(np.mean([f(r[k]) for r in rs if k in r])) if any(k in r for r in rs) \
-                else float("nan")
+        def avg(k, f=abs, rs=rs):
+            vals = [f(r[k]) for r in rs if k in r]
+            return float(np.mean(vals)) if vals else float("nan")
 
         lines.append(f"{var:<20} {method:<6} {len(rs):>5}  {100 * avg('mean_error'):8.2f} %"
                      f"  {100 * avg('cv_error'):6.1f} %  {avg('wasserstein_1'):9.3g}"
                      f"  {avg('entropy_difference'):.3f}  {100 * avg('pad_rmse'):6.2f} %"
-                     f"  {avg('mean_covered', float):10.2f}  {avg('cv_covered', float):8.2f}")
+                     f"  {avg('mean_covered', float):10.2f}  {avg('cv_covered', float):8.2f}"
+                     f"  {100 * avg('field_mean_error'):13.2f} %  "
+                     f"{100 * avg('field_cv_error'):11.1f} %")
     return "\n".join(lines)
 
 

@@ -65,9 +65,16 @@ def _lc_cells(m, C, R, sigmas):
     """ln p(m | sigma, R) with mu integrated out (flat prior), and mu's posterior mean and
     variance, for every sigma at once: with C v = lambda R v (V' R V = I),
     V' (sigma^2 R + C) V = sigma^2 I + Lambda, so each sigma costs O(n)."""
-    lam, V = linalg.eigh(C, R)
+    if not np.any(R - np.diag(np.diag(R))) and np.all(np.diag(R) == 1.0):   # R = I
+        if not np.any(C - np.diag(np.diag(C))):
+            lam, V = np.diag(C).copy(), np.eye(m.size)
+        else:
+            lam, V = np.linalg.eigh(C)
+        logdet_R = 0.0
+    else:
+        lam, V = linalg.eigh(C, R)
+        logdet_R = 2 * np.sum(np.log(np.diag(linalg.cholesky(R, lower=True))))
     lam = np.maximum(lam, 0.0)
-    logdet_R = 2 * np.sum(np.log(np.diag(linalg.cholesky(R, lower=True))))
     a, b = V.T @ np.ones(m.size), V.T @ m
     d = sigmas[:, None] ** 2 + lam[None, :]          # (n_sigma, n)
     info = np.sum(a**2 / d, axis=1)
@@ -180,7 +187,7 @@ def estimate_theta(k_map, cov_log, x, spacing: float, rng=None, n_draws: int = 4
     lc = float(lc_g[np.argmax(lc_marg)])
     n_eff_scale = 1.0 / max(1.0, lc / spacing)
     sd = np.sqrt(np.diag(C))
-    probs, fits = family_weights(k_map, sd, mean, cv, n_eff_scale)
+    probs, _ = family_weights(k_map, sd, mean, cv, n_eff_scale)
     family = max(probs, key=probs.get)
     cv18 = cv_eq18_from_cv(family, cv)
     marg = make_marginal(family, mean / _mean_ratio(family, cv18), cv18)

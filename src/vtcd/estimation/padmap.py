@@ -110,11 +110,23 @@ class _Cache:
             tmp.replace(p)
 
 
+def under_wheel_channels(ds) -> dict[str, np.ndarray]:
+    """Every under-wheel channel of a batch, (S, n_records) float32, by channel name."""
+    got = {}
+    for var in VARIABLES:
+        arr = ds[var].transpose("sample", "time", "wheelset", "side").values
+        for wi, w in enumerate(ds["wheelset"].values):
+            for si, side in enumerate(ds["side"].values):
+                got[f"{var}_w{int(w)}_{side}"] = np.asarray(arr[:, :, wi, si], dtype=np.float32)
+    return got
+
+
 class MapProblem:
     """Measured channels on the simulation's records, and the batched forward model."""
 
     def __init__(self, forward, key: str, measured: Measured, sigma=None,
-                 settings: MapSettings = MapSettings(), cache_dir=None, progress=None):
+                 settings: MapSettings | None = None, cache_dir=None, progress=None):
+        settings = settings or MapSettings()
         self.fw, self.key, self.settings = forward, key, settings
         self.channels = measured.channels
         self.variables = sorted({c.variable for c in self.channels})
@@ -161,13 +173,7 @@ class MapProblem:
             if np.any(ds["run_status"].values != 0):
                 raise VtcdError("a simulation of the estimate diverged; the measured record may "
                                 "not fit the configuration (speed, vehicle, irregularity)")
-            got = {}
-            for var in VARIABLES:
-                arr = ds[var].transpose("sample", "time", "wheelset", "side").values
-                for wi, w in enumerate(ds["wheelset"].values):
-                    for si, side in enumerate(ds["side"].values):
-                        got[f"{var}_w{int(w)}_{side}"] = np.asarray(arr[:, :, wi, si],
-                                                                    dtype=np.float32)
+            got = under_wheel_channels(ds)
             self.cache.put(values, got)
             self.progress(f"  {values.shape[0]} simulations in {time.perf_counter() - t0:.1f} s")
         self.n_sims += values.shape[0]

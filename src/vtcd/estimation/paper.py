@@ -147,7 +147,7 @@ def paper_method(fw, measured, target, *, noise=None, n_samples: int = 32, segme
 
 
 def _estimate_once(fw, measured, target, table, V, A, Q, seed, cache_dir, progress, batch):
-    from vtcd.estimation.padmap import _Cache
+    from vtcd.estimation.padmap import _Cache, under_wheel_channels
 
     x_rec = fw.record_x()
     vals, mask = on_records(measured, x_rec, fw.length, fw.pad_spacing)
@@ -161,8 +161,7 @@ def _estimate_once(fw, measured, target, table, V, A, Q, seed, cache_dir, progre
         if got is None:
             t0 = time.perf_counter()
             ds = fw.simulate(target, chunk)
-            got = {c.name: np.asarray(ds[c.variable].sel(wheelset=c.wheelset, side=c.side)
-                                      .values, dtype=np.float32) for c in measured.channels}
+            got = under_wheel_channels(ds)
             cache.put(chunk, got)
             progress(f"  paper generator cv {table['cv']}: samples {b0 + 1}-{b0 + len(chunk)} "
                      f"of {V} in {time.perf_counter() - t0:.1f} s")

@@ -84,7 +84,7 @@ def estimate_figure(variable: str, length: float, folder, n_samples: int = 16,
     plt = pyplot()
     fig, axes = plt.subplots(1, len(CVS), figsize=(12, 3.6))
     for ax, cv in zip(axes, CVS):
-        fw, field, ds = measure(length, cv)
+        _, field, ds = measure(length, cv)
         m = as_measured(ds, variable)
         base = case_settings(length, cv)
         runs = {"paper, true CV": dict(method="paper", generator_cv=cv),

@@ -19,12 +19,13 @@ def test_grid_likelihood_is_the_exact_marginal_of_the_gaussian_model():
     C = A @ A.T + 0.01 * np.eye(n)           # a full (non-diagonal) noise covariance
     m = 1.0 + rng.multivariate_normal(np.zeros(n), 0.1**2 * R + C)
     sigmas = np.array([0.05, 0.1, 0.2])
-    logp, mu, var = _lc_cells(m, C, R, sigmas)
+    logp, mu, _ = _lc_cells(m, C, R, sigmas)
     brute = []
     for s in sigmas:
         S = s**2 * R + C
-        f = lambda u: stats.multivariate_normal(np.full(n, u), S).pdf(m)  # noqa: E731
-        brute.append(np.log(integrate.quad(f, -2, 4, points=[1.0], limit=200)[0]))
+        dist = stats.multivariate_normal(np.zeros(n), S)
+        brute.append(np.log(integrate.quad(lambda u, d=dist: d.pdf(m - u), -2, 4, points=[1.0],
+                                           limit=200)[0]))
         Si = np.linalg.inv(S)
         assert mu[list(sigmas).index(s)] == pytest.approx(np.sum(Si @ m) / np.sum(Si), rel=1e-10)
     d = np.asarray(brute) - logp
@@ -62,14 +63,15 @@ def test_family_and_correlation_length_are_identified_when_the_noise_is_small():
     assert th.cv == pytest.approx(true.std() / true.mean(), rel=0.1)
 
 
-@pytest.mark.parametrize("n_cases", [40])
+@pytest.mark.parametrize("n_cases", [20, pytest.param(200, marks=pytest.mark.slow)])
 def test_90_percent_intervals_cover_within_sampling_error(n_cases):
     """Over repeated synthetic cases the 90 % intervals of the mean and the CV contain the
-    generator's values in 90 % of cases; 40 cases: a binomial 3-sigma band of +-0.14."""
+    generator's values in 90 % of cases, within a binomial 3-sigma band (+-0.20 for 20 cases,
+    +-0.064 for 200)."""
     rng = np.random.default_rng(2024)
     hits = np.zeros(2)
     for _ in range(n_cases):
-        _, m, C, x = _case(rng, 150, 0.12, 0.05)
+        _, m, C, x = _case(rng, 120, 0.12, 0.05)
         th = estimate_theta(m, C, x, 0.65, rng=rng, n_draws=2000)
         hits += [th.mean_interval_90[0] < 4e7 < th.mean_interval_90[1],
                  th.cv_interval_90[0] < 0.12 < th.cv_interval_90[1]]
