@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from vtcd.config import RandomTable
 from vtcd.estimation.api import estimate
 from vtcd.estimation.forward import build_forward, load_config
 from vtcd.estimation.measured import export_measured, read_measured
@@ -66,8 +67,8 @@ def synthetic_measurement(truth: dict, length: float, seed: int, noise: float, f
     base = _settings(length, seed, irregularity)
     cfg = load_config(None, base + [f"pad.stiffness_z={truth['mean']:.6g}", "run.dt=2.5e-5",
                                     "record.every=20", "line.window_slabs=12"])
-    cfg["random"] = {"pad.stiffness_z": {k: truth[k] for k in ("distribution", "cv",
-                                                               "correlation_length")}}
+    table = {k: truth[k] for k in ("distribution", "cv", "correlation_length")}
+    cfg = cfg.replace(random=(RandomTable.from_table("pad.stiffness_z", table),))
     fw = build_forward(cfg)
     field = fw.truth_fields()["pad.stiffness_z"][0]
     ds = fw.simulate("pad.stiffness_z", field[None]).isel(sample=0)

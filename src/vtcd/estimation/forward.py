@@ -58,9 +58,7 @@ class Forward:
 
     @property
     def config_text(self) -> str:
-        from vtcd.runconfig import config_text
-
-        return config_text(self.config)
+        return self.config.to_toml()
 
     def record_x(self) -> np.ndarray:
         """Car-body centre positions (m, user coordinates) of a run's records."""
