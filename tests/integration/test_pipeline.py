@@ -154,3 +154,14 @@ def test_measured_profile_shifts_with_the_user_origin(tmp_path):
         z = irr.at(3.0 + built.x_offset)[0]
         peaks.append(float(z[0]))
     assert peaks == pytest.approx([1e-3, 1e-3], rel=1e-6)
+
+
+def test_estimation_adapter_builds_through_the_pipeline():
+    from vtcd.estimation.forward import build_forward, load_config
+
+    fw = build_forward(load_config(None, SHORT + ["random.pad.stiffness_z.cv=0.1"]))
+    assert isinstance(fw.prepared, vtcd.BuiltRun)
+    assert vtcd.RunConfig.from_text(fw.config_text) == fw.config
+    assert fw.prior_table("pad.stiffness_z")["cv"] == 0.1 and fw.prior_table("cam.stiffness_z") == {}
+    np.testing.assert_array_equal(fw.pad_x, fw.prepared.line_pad_x)
+    assert fw.truth_fields()["pad.stiffness_z"].shape == (1, fw.pad_x.size)
