@@ -162,6 +162,7 @@ def test_estimation_adapter_builds_through_the_pipeline():
     fw = build_forward(load_config(None, SHORT + ["random.pad.stiffness_z.cv=0.1"]))
     assert isinstance(fw.prepared, vtcd.BuiltRun)
     assert vtcd.RunConfig.from_text(fw.config_text) == fw.config
-    assert fw.prior_table("pad.stiffness_z")["cv"] == 0.1 and fw.prior_table("cam.stiffness_z") == {}
+    assert fw.prior_table("pad.stiffness_z")["cv"] == 0.1
+    assert fw.prior_table("cam.stiffness_z") == {}
     np.testing.assert_array_equal(fw.pad_x, fw.prepared.line_pad_x)
     assert fw.truth_fields()["pad.stiffness_z"].shape == (1, fw.pad_x.size)
