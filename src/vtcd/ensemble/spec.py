@@ -25,6 +25,7 @@ from typing import Any
 
 import numpy as np
 
+from vtcd.config.sections import RANDOM_TABLE_KEYS
 from vtcd.ensemble.status import _check_count
 from vtcd.errors import VtcdError
 from vtcd.plain import plain
@@ -33,8 +34,7 @@ from vtcd.fields import RandomField, draw_by_sample, field_from_spec
 __all__ = ["TABLE_KEYS", "RandomKey", "EnsembleSpec", "FieldPoints", "draw_fields",
            "apply_config_assignments"]
 
-TABLE_KEYS = ("distribution", "cv", "mean", "params", "correlation_length", "r0", "r1", "n",
-              "method")
+TABLE_KEYS = RANDOM_TABLE_KEYS  # the entries of a [random."group.key"] table
 
 
 @dataclass(frozen=True, eq=False)
