@@ -1,9 +1,12 @@
 """`vtcd run` as a user runs it."""
 
 import numpy as np
+import pytest
 import xarray as xr
 
 from vtcd.cli import main
+
+pytestmark = pytest.mark.integration  # whole coupled runs
 
 
 def run(capsys, *args):

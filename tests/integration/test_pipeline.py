@@ -12,6 +12,8 @@ from vtcd.cli import main
 from vtcd.errors import ParameterError
 
 README = Path(__file__).parents[2] / "README.md"
+
+pytestmark = pytest.mark.integration  # whole coupled runs
 SHORT = ["line.length=6", "line.run_in=2", "random=none", "irregularity.spectrum=none"]
 
 
