@@ -2,6 +2,8 @@
 interruption cannot half-finish; and the command line's split between input errors (one
 line) and bugs (their traceback)."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 import xarray as xr
@@ -123,3 +125,14 @@ def test_unwritable_folder_is_one_line(capsys, tmp_path):
     (tmp_path / "notes").write_text("a file, not a folder")
     code, _, err = run(capsys, "track", "static", "-o", str(tmp_path / "notes" / "s.nc"))
     assert code == 2 and "cannot write into" in err and err.count("\n") == 1
+
+
+@pytest.mark.parametrize("name", COMMANDS)
+def test_a_folder_that_refuses_new_files_is_refused_first(capsys, no_compute, name):
+    # /proc refuses new files whatever its permission bits say (also to the superuser)
+    proc = Path("/proc")
+    if not proc.is_dir():
+        pytest.skip("needs a /proc file system")
+    out = proc / ("x.csv" if "irregularity" in name else "x.nc")
+    code, _, err = run(capsys, *COMMANDS[name], "-o", str(out))
+    assert code == 2 and "cannot write into '/proc'" in err and err.count("\n") == 1

@@ -92,9 +92,20 @@ def check_output(path: str | Path, suffixes: tuple[str, ...], overwrite: bool,
     if p.exists() and not overwrite:
         raise ParameterError(f"{what} {str(p)!r} exists; pass --overwrite to replace it")
     folder = _existing_parent(p.parent)
-    if not folder.is_dir() or not os.access(folder, os.W_OK | os.X_OK):
-        raise ParameterError(f"{what} {str(p)!r}: cannot write into {str(folder)!r}")
+    if not folder.is_dir() or not _can_create_in(folder):
+        raise ParameterError(f"{what} {str(p)!r}: cannot write into {str(folder)!r}; choose a "
+                             "writable folder")
     return p
+
+
+def _can_create_in(folder: Path) -> bool:
+    """Whether a file can be created in `folder` (tried, since permission bits do not tell
+    about read-only or virtual file systems, nor for the superuser)."""
+    try:
+        with tempfile.TemporaryFile(dir=folder):
+            return True
+    except OSError:
+        return False
 
 
 def _existing_parent(folder: Path) -> Path:
