@@ -30,6 +30,12 @@ def key_text(key: str) -> str:
     return key if _BARE.match(key) else json.dumps(key)
 
 
+def string_text(value: str) -> str:
+    """A TOML basic string; JSON escapes the control characters below U+0020, TOML also
+    forbids U+007F (DEL) unescaped."""
+    return json.dumps(value, ensure_ascii=False).replace("\x7f", "\\u007f")
+
+
 def value_text(value: Any) -> str:
     if isinstance(value, bool):
         return "true" if value else "false"
@@ -42,7 +48,7 @@ def value_text(value: Any) -> str:
             return "inf" if value > 0 else "-inf"
         return repr(value)
     if isinstance(value, str):
-        return json.dumps(value, ensure_ascii=False)
+        return string_text(value)
     if isinstance(value, Mapping):
         return "{" + ", ".join(f"{key_text(k)} = {value_text(v)}" for k, v in value.items()) + "}"
     if isinstance(value, (list, tuple)):
