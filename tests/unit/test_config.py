@@ -56,6 +56,7 @@ def test_misspelt_and_misplaced_keys_are_refused(tmp_path, text, match):
     ("record.every=2.5", r"\[record\] every = 2.5 is not valid; give a whole number"),
     ("record.every=nan", r"\[record\] every = nan"),
     ("record.every=0", r"\[record\] every = 0"),
+    ("record.every=200000", r"\[record\] every = 200000 .* has only 1\d{5} steps; give every"),
     ("run.seed=1.7", r"\[run\] seed = 1.7"),
     ("run.seed=-1", r"\[run\] seed = -1"),
     ("line.window_slabs=8.7", r"\[line\] window_slabs = 8.7"),
@@ -273,3 +274,12 @@ def test_any_table_is_accepted_or_a_one_line_error(raw):
         assert "\n" not in str(exc)
         return
     assert RunConfig.from_text(cfg.to_toml()) == cfg
+
+
+@pytest.mark.parametrize("name", ["\x7f", "a\x00b", "tab\there", 'quote"s', "back\\slash", "é"])
+def test_any_text_value_round_trips_through_toml(name):
+    import tomllib
+
+    from vtcd.config.toml_text import dumps
+
+    assert tomllib.loads(dumps({"contact": {"rail": name}})) == {"contact": {"rail": name}}

@@ -83,6 +83,17 @@ class RunConfig:
         if off:
             raise ParameterError(f"[record] probes = {off[0]:g} m lies off the recorded line; "
                                  f"give positions in [0, {self.line.length:g}] m (line.length)")
+        self._check_record_length()
+
+    def _check_record_length(self) -> None:
+        """At least two recorded samples over the recorded line (length / speed)."""
+        steps = self.line.length / (self.run.speed * self.run.dt)
+        if self.record.every > steps:
+            raise ParameterError(
+                f"[record] every = {self.record.every} keeps one step in {self.record.every}, "
+                f"but the recorded line ({self.line.length:g} m at {self.run.speed:g} m/s, "
+                f"dt = {self.run.dt:g} s) has only {int(steps)} steps; give every <= "
+                f"{max(1, int(steps) // 2)} for a time history")
 
     # ------------------------------------------------------------------ making one
     @classmethod
