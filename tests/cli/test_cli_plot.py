@@ -92,3 +92,20 @@ def test_plot_missing_file_is_one_line(capsys, tmp_path):
     code, _, err = run(capsys, "plot", tmp_path / "nope.nc", "wheel_rail_force_z")
     assert code == 2
     assert err == f"error: file not found: {tmp_path / 'nope.nc'}\n"
+
+
+def test_plot_reads_a_zarr_result(capsys, tmp_path, result_nc):
+    # `vtcd run -o r.zarr` writes a Zarr folder; plot reads it like the netCDF file
+    store = tmp_path / "r.zarr"
+    xr.open_dataset(result_nc).to_zarr(store)
+    code, _, err = run(capsys, "plot", store, "wheel_rail_force_z", "-o", tmp_path / "z.png")
+    assert code == 0, err
+    assert (tmp_path / "z.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_plot_unreadable_result_is_one_short_line(capsys, tmp_path):
+    bad = tmp_path / "bad.nc"
+    bad.write_text("not a result")
+    code, _, err = run(capsys, "plot", bad, "wheel_rail_force_z", "-o", tmp_path / "x.png")
+    assert code == 2 and err.count("\n") == 1 and "cannot read" in err and "vtcd run" in err
+    assert len(err) < 300 and not (tmp_path / "x.png").exists()

@@ -19,12 +19,25 @@ def _parse_select(items) -> dict[str, str]:
     return out
 
 
+def _open_result(result: Path):
+    """The result file (netCDF) or folder (Zarr) as a Dataset, or a one-line error."""
+    import xarray as xr
+
+    zarr = result.is_dir()
+    try:
+        return xr.open_zarr(result) if zarr else xr.open_dataset(result)
+    except Exception as exc:  # netCDF4 / HDF5 / Zarr errors are not all OSError
+        first = str(exc).split(". ")[0].splitlines()[0] if str(exc) else type(exc).__name__
+        raise VtcdError(f"cannot read {result} as {'Zarr' if zarr else 'netCDF'} ({first}); "
+                        "give a result written by vtcd run (.nc or .zarr)") from None
+
+
 def _default_output(result: Path, psd: bool) -> Path:
     return result.with_name(result.stem + ("_psd" if psd else "") + ".png")
 
 
 @click.command("plot")
-@click.argument("result", type=click.Path(dir_okay=False, path_type=Path))
+@click.argument("result", type=click.Path(path_type=Path))
 @click.argument("variables", nargs=-1, required=True)
 @click.option("--psd", is_flag=True, help="Add the Welch PSD of each variable (log-log).")
 @click.option("--select", "selects", multiple=True, metavar="DIM=VALUE",
@@ -37,25 +50,20 @@ def _default_output(result: Path, psd: bool) -> Path:
               help="PNG to write (default: next to RESULT, RESULT.png or RESULT_psd.png).")
 @click.option("--overwrite", is_flag=True, help="Replace an existing figure.")
 def group(result, variables, psd, selects, nperseg, output, overwrite):
-    """Plot VARIABLE(s) of the netCDF file RESULT against time, one panel per variable.
+    """Plot VARIABLE(s) of the result RESULT (netCDF or Zarr, as `vtcd run` writes) against
+    time, one panel per variable.
 
     All non-time dimensions are drawn as separate lines labelled from their coordinates;
     axis labels use each variable's long_name and units attributes.
     """
-    import xarray as xr
-
+    from vtcd.config import check_output
     from vtcd.plotting.results import plot_results
 
-    if not result.is_file():
-        raise VtcdError(f"file not found: {result}")
-    from vtcd.config import check_output
-
     select = _parse_select(selects)
+    if not result.exists():
+        raise VtcdError(f"file not found: {result}")
     out = check_output(output or _default_output(result, psd), (".png",), overwrite, "figure")
-    try:
-        ds = xr.open_dataset(result)
-    except Exception as exc:  # netCDF4 / h5 errors are not all OSError
-        raise VtcdError(f"cannot read {result} as netCDF: {exc}") from None
+    ds = _open_result(result)
     with ds:
         plot_results(ds, list(variables), out, psd=psd, select=select, nperseg=nperseg)
     click.echo(f"wrote {out}", err=True)
