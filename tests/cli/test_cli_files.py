@@ -109,6 +109,7 @@ def test_run_writes_zarr_for_a_zarr_name(capsys, tmp_path):
                        "--set", "line.run_in=1", "--set", "random=none",
                        "--set", "irregularity.spectrum=none")
     assert code == 0, err
+    assert "warning" not in err  # no zarr-format warnings for the user
     ds = xr.open_zarr(out)
     assert "wheel_rail_force_z" in ds and "[contact]" in ds.attrs["config"]
 

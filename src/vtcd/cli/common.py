@@ -65,10 +65,18 @@ def _write_zarr(ds, path: Path) -> Path:
     for p in (tmp, old):
         if p.exists():
             shutil.rmtree(p)
-    ds.to_zarr(tmp, mode="w", consolidated=True)
+    ds.to_zarr(tmp, mode="w", consolidated=True, **_zarr_format_2())
     if path.exists():
         path.rename(old)
     tmp.rename(path)
     if old.exists():
         shutil.rmtree(old)
     return path
+
+
+def _zarr_format_2() -> dict:
+    """Write the Zarr format 2, as the ensemble stores are (zarr-python 3 warns that format 3
+    has no consolidated metadata nor fixed-width strings)."""
+    import zarr
+
+    return {"zarr_format": 2} if int(zarr.__version__.split(".")[0]) >= 3 else {}
