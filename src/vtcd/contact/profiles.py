@@ -440,7 +440,32 @@ def load_profile(spec, kind: str, **builtin_options) -> Profile:
         profile = read_text(path, kind)
     if kind == WHEEL:
         _check_flange_side(profile, path)
+    else:
+        _check_rail_shape(profile, path)
     return profile
+
+
+def _check_rail_shape(profile: Profile, path: Path, depth: float = 0.014) -> None:
+    """A rail's top (smallest z) lies inside the profile with both ends below it (z downwards);
+    its head, `depth` below the top, is centred on the gauge side of the top, as a rail
+    upright or inclined towards the track centre is (y towards the field side)."""
+    y_top, z_top = profile.top()
+    ends = float(profile(profile.y_min)), float(profile(profile.y_max))
+    if min(ends) - z_top < 0.001:
+        raise VtcdError(f"{path}: the rail's top (smallest z, at y = {y_top * 1e3:.1f} mm) is "
+                        "not above both ends of the profile; z must be the depth below the "
+                        "top, positive downwards: mirror z (read_text mirror_z=True, SIMPACK "
+                        "mirror.z = 1)")
+    if min(ends) < z_top + depth:
+        return  # the head's sides are not covered that deep
+    at_depth = lambda t: float(profile(t)) - z_top - depth  # noqa: E731
+    centre = 0.5 * (brentq(at_depth, profile.y_min, y_top) + brentq(at_depth, y_top,
+                                                                     profile.y_max))
+    if y_top - centre < -0.004:  # an inclination of 1/40 puts the top 7 mm field-side of it
+        raise VtcdError(f"{path}: the rail's top lies {(centre - y_top) * 1e3:.1f} mm on the "
+                        "gauge side of its head centre, as for a rail inclined towards the "
+                        "field side; y must grow towards the field side with the gauge face at "
+                        "negative y: mirror y (read_text mirror_y=True, SIMPACK mirror.y = 1)")
 
 
 def _check_flange_side(profile: Profile, path: Path) -> None:

@@ -261,5 +261,26 @@ def test_wheel_with_its_flange_on_the_field_side_is_refused(tmp_path):
     bad.write_text("\n".join(f"{-a * 1e3:.6f} {b * 1e3:.6f}" for a, b in zip(wheel.y, wheel.z)))
     with pytest.raises(VtcdError, match="flange .* lies on the field side; .* mirror y"):
         load_profile(bad, "wheel")
-    assert load_profile(bad, "rail").y.size == wheel.y.size  # rails are not checked for it
+    with pytest.raises(VtcdError, match="rail's top .* not above both ends"):
+        load_profile(bad, "rail")  # a wheel is not rail-shaped either
     assert load_profile(MBENCH_WHEEL, "wheel").z.max() > 0.02
+
+
+def _write_mm(path, y, z):
+    path.write_text("\n".join(f"{a * 1e3:.6f} {b * 1e3:.6f}" for a, b in zip(y, z)))
+    return path
+
+
+def test_rail_upside_down_or_mirrored_is_refused(tmp_path):
+    rail = rail_60e1(1 / 40)  # inclined towards the track centre: top 7.5 mm field-side
+    good = load_profile(_write_mm(tmp_path / "r.txt", rail.y, rail.z), "rail")
+    assert good.top()[0] == pytest.approx(rail.top()[0], abs=1e-5)
+    assert load_profile(MBENCH_RAIL, "rail").top()[1] == pytest.approx(0.0, abs=1e-4)
+    assert load_profile(_write_mm(tmp_path / "u.txt", rail_60e1(0.0).y, rail_60e1(0.0).z),
+                        "rail").y.size > 0  # an upright rail is symmetric: accepted
+    with pytest.raises(VtcdError, match="not above both ends .* mirror z"):
+        load_profile(_write_mm(tmp_path / "up.txt", rail.y, -rail.z), "rail")
+    with pytest.raises(VtcdError, match="7.1 mm on the gauge side .* mirror y"):
+        load_profile(_write_mm(tmp_path / "m.txt", -rail.y, rail.z), "rail")
+    with pytest.raises(VtcdError, match="not above both ends"):
+        load_profile(_write_mm(tmp_path / "f.txt", rail.y, 0 * rail.z), "rail")
