@@ -439,7 +439,7 @@ def report(rows) -> str:
     import vtcd
 
     n_ok = sum(o.ok for _, o, _ in rows)
-    when = dt.datetime.now(dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
+    when = dt.datetime.now(dt.UTC).strftime("%Y-%m-%d %H:%M UTC")
     lines = [
         "# Reliability: faults and bad inputs tried, and what happened",
         "",

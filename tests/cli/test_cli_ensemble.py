@@ -57,8 +57,8 @@ def test_vtcd_main_reports_errors_in_one_line(monkeypatch, capsys, tmp_path):
                      "--length", str(LENGTH)])
     assert code == 2 and "-n" in capsys.readouterr().err
     code = cli.main(["ensemble", "-n", "2", "-o", str(tmp_path / "f.zarr"), "--kind", "static",
-                     "--length", str(LENGTH), "--no-progress", "--set", "random.pad.stiffness_z.cv=0.2",
-                     "--set", "run.seed=4"])
+                     "--length", str(LENGTH), "--no-progress",
+                     "--set", "random.pad.stiffness_z.cv=0.2", "--set", "run.seed=4"])
     assert code == 0 and "2 ok" in capsys.readouterr().out
     assert E.store_info(tmp_path / "f.zarr")["seed"] == 4
 

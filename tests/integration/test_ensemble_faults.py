@@ -16,7 +16,7 @@ pytestmark = pytest.mark.integration
 
 N, BATCH, SEED, LENGTH = 24, 4, 3, 13.0
 CFG = {"random": {"pad.stiffness_z": {"distribution": "lognormal", "cv": 0.2}}}
-DRIVER = """
+DRIVER = f"""
 import os, signal, sys, threading, time
 from vtcd import ensemble as E
 
@@ -26,15 +26,15 @@ class Slow(E.StaticRunner):
         time.sleep(self.pause)
         return super().__call__(sample_indices, fields)
 
-cfg = {cfg!r}
-runner = Slow(cfg, length={length!r})
-spec = E.EnsembleSpec.from_config(cfg, {n}, {seed}, {batch})
+cfg = {CFG!r}
+runner = Slow(cfg, length={LENGTH!r})
+spec = E.EnsembleSpec.from_config(cfg, {N}, {SEED}, {BATCH})
 delay = float(sys.argv[2])
 if delay > 0:
     threading.Timer(delay, lambda: os.kill(os.getpid(), signal.SIGKILL)).start()
 print("started", flush=True)
 E.run_ensemble(runner, spec, sys.argv[1], resume=os.path.exists(sys.argv[1]), progress=False)
-""".format(cfg=CFG, length=LENGTH, n=N, seed=SEED, batch=BATCH)
+"""
 
 
 def spec():

@@ -247,7 +247,7 @@ def test_an_unreadable_lock_is_refused_while_young_and_taken_over_when_old(refer
     shutil.copytree(reference, store)
     lock = lock_path(store)
     lock.write_text("")  # as a process killed between creating and writing it leaves it
-    run = lambda: E.run_ensemble(E.StaticRunner({"random": RANDOM}, length=LENGTH),  # noqa: E731
+    run = lambda: E.run_ensemble(E.StaticRunner({"random": RANDOM}, length=LENGTH),
                                  spec({"random": RANDOM}), store, resume=True, progress=False)
     with pytest.raises(E.StoreLocked, match="being taken by another process"):
         run()

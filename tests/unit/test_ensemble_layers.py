@@ -16,7 +16,8 @@ BELOW = ["config", "pipeline.py", "fields", "params", "irregularity", "track", "
 
 
 def loaded_after(statement: str) -> set[str]:
-    code = f"import sys; {statement}; print(' '.join(m for m in sys.modules if m.startswith('vtcd')))"
+    code = (f"import sys; {statement}; "
+            "print(' '.join(m for m in sys.modules if m.startswith('vtcd')))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     return set(out.stdout.split())
 

@@ -105,8 +105,7 @@ def group(config, n_samples, seed, output, kind, workers, scheduler, batch_size,
     on anyway). A lock file OUT.lock keeps a second process off the store.
     """
     from vtcd.config import read_config
-    from vtcd.ensemble import (DynamicRunner, EnsembleSpec, make_runner, run_ensemble,
-                               store_info)
+    from vtcd.ensemble import DynamicRunner, EnsembleSpec, make_runner, run_ensemble, store_info
 
     n_workers = _workers(str(workers))
     if scheduler is not None and n_workers != 1:

@@ -40,7 +40,7 @@ _WHERE = {
     "vtcd.ensemble.run": ("EnsembleIncomplete", "run_ensemble"),
 }
 _MODULE_OF = {name: module for module, names in _WHERE.items() for name in names}
-__all__ = sorted(_MODULE_OF)
+__all__ = [name for names in _WHERE.values() for name in names]  # noqa: PLE0605
 
 
 def __getattr__(name: str):

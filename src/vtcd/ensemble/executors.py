@@ -40,7 +40,7 @@ def _run_batch(runner, indices: np.ndarray, fields: Mapping[str, np.ndarray]) ->
     try:
         ds = runner(indices, fields)
         err = None
-    except Exception as exc:  # noqa: BLE001 - in batch work a failure is a recorded value
+    except Exception as exc:
         ds, err = None, _one_line(exc)
     return _BatchResult(indices, ds, err, time.perf_counter() - t0)
 
@@ -202,8 +202,14 @@ def _progress(enabled: bool, total: int, label: str):
         yield lambda n, bad: None
         return
     from rich.console import Console
-    from rich.progress import (BarColumn, MofNCompleteColumn, Progress, TextColumn,
-                               TimeElapsedColumn, TimeRemainingColumn)
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TextColumn,
+        TimeElapsedColumn,
+        TimeRemainingColumn,
+    )
 
     failed = [0]
     with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),

@@ -156,11 +156,11 @@ def open_store(path: str | Path) -> xr.Dataset:
     path = Path(path)
     try:
         return xr.open_zarr(path)
-    except Exception as exc:  # noqa: BLE001 - unreadable metadata raises what its parser raises
+    except Exception as exc:
         first = _one_line(exc)[:100]
     try:
         xr.open_zarr(path, consolidated=False).close()
-    except Exception as exc:  # noqa: BLE001
+    except Exception as exc:
         raise VtcdError(f"{path}: the store's metadata is damaged ({_one_line(exc)[:100]}); it "
                         "cannot be read or repaired: compute it anew (--overwrite)") from None
     raise VtcdError(f"{path}: the store's consolidated metadata (.zmetadata) is damaged "
@@ -176,7 +176,7 @@ def repair_metadata(path: str | Path) -> bool:
     try:
         xr.open_zarr(path).close()
         return False
-    except Exception:  # noqa: BLE001 - damaged: rewrite it if the arrays can be read
+    except Exception:
         xr.open_zarr(path, consolidated=False).close()
     zarr.consolidate_metadata(str(path))
     return True
@@ -283,7 +283,7 @@ def _array_meta(path: Path, name: str) -> dict:
     """The Zarr 2 metadata of one array (shape, chunks, separator), read from its own file."""
     try:
         meta = json.loads((path / name / ".zarray").read_text())
-        meta["shape"], meta["chunks"]  # noqa: B018 - both must be there
+        meta["shape"], meta["chunks"]
     except (OSError, ValueError, KeyError, TypeError) as exc:
         raise VtcdError(f"{path}: the metadata of {name} ({name}/.zarray) is damaged "
                         f"({_one_line(exc)[:80]}); it cannot be repaired: compute the store "
@@ -363,7 +363,7 @@ class StoreLock:
 
         self.path.parent.mkdir(parents=True, exist_ok=True)
         me = {"pid": os.getpid(), "host": socket.gethostname(),
-              "started": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")}
+              "started": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")}
         for _ in range(3):
             try:
                 fd = os.open(self.path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)

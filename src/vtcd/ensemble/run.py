@@ -13,18 +13,40 @@ from pathlib import Path
 
 import numpy as np
 
-from vtcd.ensemble.executors import (_BatchResult, _batches, _check_executor, _progress,
-                                     _run_batch, _run_dask, _run_pool)
+from vtcd.ensemble.executors import (
+    _batches,
+    _BatchResult,
+    _check_executor,
+    _progress,
+    _run_batch,
+    _run_dask,
+    _run_pool,
+)
+from vtcd.ensemble.integrity import (
+    StoreDamaged,
+    StoreIdentity,
+    StoreLock,
+    file_hashes,
+    open_store,
+    repair_metadata,
+    verify_store,
+)
 from vtcd.ensemble.runners import Runner
 from vtcd.ensemble.spec import EnsembleSpec
 from vtcd.ensemble.status import STATUS_NOT_RUN
-from vtcd.ensemble.integrity import (StoreDamaged, StoreIdentity, StoreLock, file_hashes,
-                                     open_store, repair_metadata, verify_store)
-from vtcd.ensemble.store import (EnsembleSummary, _check_resume, _check_template,
-                                 _create_store, _draw, _is_store, _summary, _Writer,
-                                 note_forced_resume, write_fresh)
+from vtcd.ensemble.store import (
+    EnsembleSummary,
+    _check_resume,
+    _check_template,
+    _create_store,
+    _draw,
+    _is_store,
+    _summary,
+    _Writer,
+    note_forced_resume,
+    write_fresh,
+)
 from vtcd.errors import VtcdError
-
 
 
 class EnsembleIncomplete(VtcdError):
@@ -34,7 +56,6 @@ class EnsembleIncomplete(VtcdError):
     def __init__(self, message: str, summary: EnsembleSummary):
         super().__init__(message)
         self.summary = summary
-
 
 
 def run_ensemble(runner: Runner, spec: EnsembleSpec, store_path: str | Path, *,

@@ -22,8 +22,13 @@ import numpy as np
 import xarray as xr
 
 from vtcd.ensemble.spec import EnsembleSpec, FieldPoints, _indices, apply_config_assignments
-from vtcd.ensemble.status import (MESSAGE_CHARS, STATUS_NONFINITE, STATUS_SAMPLE_ERROR, _clip,
-                                  _one_line)
+from vtcd.ensemble.status import (
+    MESSAGE_CHARS,
+    STATUS_NONFINITE,
+    STATUS_SAMPLE_ERROR,
+    _clip,
+    _one_line,
+)
 from vtcd.errors import VtcdError
 
 __all__ = ["Runner", "batch_dataset", "StaticRunner", "DynamicRunner", "RUNNERS",

@@ -27,8 +27,8 @@ import numpy as np
 
 from vtcd.ensemble.status import _check_count
 from vtcd.errors import VtcdError
-from vtcd.plain import plain
 from vtcd.fields import RandomField, draw_by_sample, field_from_spec
+from vtcd.plain import plain
 
 __all__ = ["TABLE_KEYS", "RandomKey", "EnsembleSpec", "FieldPoints", "draw_fields",
            "apply_config_assignments"]

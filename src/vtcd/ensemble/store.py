@@ -24,11 +24,24 @@ import numpy as np
 import xarray as xr
 
 from vtcd import __version__
-from vtcd.ensemble.integrity import (CHECKSUM_VAR, changed_inputs, open_store, zarr_kwargs,
-                                     sample_checksums)
+from vtcd.ensemble.integrity import (
+    CHECKSUM_VAR,
+    changed_inputs,
+    open_store,
+    sample_checksums,
+    zarr_kwargs,
+)
 from vtcd.ensemble.spec import EnsembleSpec, FieldPoints, draw_fields
-from vtcd.ensemble.status import (MESSAGE_CHARS, RESERVED, STATUS_BATCH_ERROR, STATUS_NOT_RUN,
-                                  STATUS_OK, _clip, status_attrs, status_line)
+from vtcd.ensemble.status import (
+    MESSAGE_CHARS,
+    RESERVED,
+    STATUS_BATCH_ERROR,
+    STATUS_NOT_RUN,
+    STATUS_OK,
+    _clip,
+    status_attrs,
+    status_line,
+)
 from vtcd.errors import VtcdError
 from vtcd.plain import plain
 
@@ -127,7 +140,7 @@ def _store_attrs(spec: EnsembleSpec, runner: Runner, template: xr.Dataset,
                            "(int16) and each variable of checksum_covers in turn (its dtype "
                            "name, then the sample's C-order bytes)",
         "store_id": uuid.uuid4().hex,
-        "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+        "created": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
     })
     return attrs
 
@@ -352,7 +365,7 @@ def note_forced_resume(path: Path, changed: list[str], inputs: Mapping[str, str]
 
     group = zarr.open_group(str(path), mode="r+", **_zarr_kwargs())
     notes = json.loads(group.attrs.get("forced_resumes", "[]"))
-    notes.append({"when": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+    notes.append({"when": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
                   "changed_inputs": changed})
     group.attrs.update({"forced_resumes": json.dumps(notes),
                         "input_files": json.dumps(dict(inputs), sort_keys=True)})

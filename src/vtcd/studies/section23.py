@@ -9,8 +9,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from vtcd.contact.creep import (STEEL_POISSON_RATIO, STEEL_SHEAR_MODULUS, fastsim,
-                                kalker_coefficients, shen_hedrick_elkins, wheelset_creepages)
+from vtcd.contact.creep import (
+    STEEL_POISSON_RATIO,
+    STEEL_SHEAR_MODULUS,
+    fastsim,
+    kalker_coefficients,
+    shen_hedrick_elkins,
+    wheelset_creepages,
+)
 from vtcd.errors import VtcdError
 
 __all__ = ["hunting_creepage_history", "fastsim_comparison"]

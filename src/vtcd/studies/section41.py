@@ -47,7 +47,6 @@ from pathlib import Path
 
 import numpy as np
 
-
 SEED = 1
 CV = 0.2
 SPEED = 300 / 3.6

@@ -18,11 +18,28 @@ from pathlib import Path
 import numpy as np
 
 from vtcd.errors import VtcdError
-from vtcd.studies.section41 import (ABS_TOL_NAT, CASES, CV, FIGURES, NOMINAL, PAD_Y, RESPONSES,
-                                    RUN_IN, SEED, SPEED, Case, _influence, _pairs, _plain,
-                                    case_statistics, case_toml, field_summary, probe_position,
-                                    relative_differences, response_summary)
-
+from vtcd.studies.section41 import (
+    ABS_TOL_NAT,
+    CASES,
+    CV,
+    FIGURES,
+    NOMINAL,
+    PAD_Y,
+    RESPONSES,
+    RUN_IN,
+    SEED,
+    SPEED,
+    Case,
+    _influence,
+    _pairs,
+    _plain,
+    case_statistics,
+    case_toml,
+    field_summary,
+    probe_position,
+    relative_differences,
+    response_summary,
+)
 
 # --------------------------------------------------------------------------------------------
 # Running the ensembles
