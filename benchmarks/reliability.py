@@ -1,6 +1,6 @@
 """Faults and bad inputs tried as a user would, and what happened: writes docs/reliability.md.
 
-    make reliability            # or: python benchmarks/reliability.py; about 2.5 min on 2 cores
+    make reliability            # or: python benchmarks/reliability.py; about 5 min on 2 cores
 
 Every case runs the ``vtcd`` command in a fresh process (``python -m vtcd``) on small
 problems (a static ensemble of a two-slab track, a 2 m smooth run) in a temporary folder, and
@@ -305,6 +305,33 @@ def broken_array_metadata(s: Stores) -> Outcome:
                           "cannot be repaired")
 
 
+def kill_with_workers(s: Stores) -> Outcome:
+    """SIGKILL of `vtcd ensemble --workers 2` (the writer; its spawned workers lose their
+    parent) at three random moments, then --resume."""
+    rng = np.random.default_rng(7)
+    same = killed = 0
+    for k, delay in enumerate(rng.uniform(2.0, 6.0, 3)):
+        store = s.root / f"killed-pool{k}.zarr"
+        args = [sys.executable, "-m", "vtcd", "ensemble", s.config, *STATIC, "-n", 4 * N,
+                "--seed", SEED, "--batch", BATCH, "--workers", 2, "-o", store]
+        p = subprocess.Popen(list(map(str, args)), cwd=s.root, stdout=subprocess.DEVNULL,
+                             stderr=subprocess.DEVNULL)
+        time.sleep(delay)
+        p.send_signal(signal.SIGKILL)
+        killed += p.wait() == -signal.SIGKILL
+        full = s.root / f"uninterrupted-pool{k}.zarr"
+        if k == 0:
+            vtcd("ensemble", s.config, *STATIC, "-n", 4 * N, "--seed", SEED, "--batch", BATCH,
+                 "-o", full, cwd=s.root)
+            reference = full
+        args = ["-n", 4 * N, "--seed", SEED, "--batch", BATCH, "-o", store]
+        res = vtcd("ensemble", s.config, *STATIC, *args, *(["--resume"] if store.exists()
+                                                             else []), cwd=s.root)
+        same += res.returncode == 0 and same_store(reference, store)
+    return Outcome(f"{killed} of 3 killed mid-run; {same} of 3 resumed stores identical to "
+                   "the uninterrupted one", same == 3 and killed >= 2)
+
+
 def output_is_a_file(s: Stores) -> Outcome:
     path = s.root / "a-file.zarr"
     path.write_text("not a store")
@@ -359,6 +386,8 @@ ENSEMBLE = [
          "with exit != 0; the other store is left as it was", replaced_store),
     Case("kill", "SIGKILL at 5 random moments, then --resume", "every resumed store equals "
          "the uninterrupted one, bit for bit", kill_and_resume),
+    Case("kill", "SIGKILL of `vtcd ensemble --workers 2` at 3 random moments, then --resume",
+         "every resumed store equals the uninterrupted one", kill_with_workers),
     Case("inputs", "-o names an existing regular file", "usage error naming it",
          output_is_a_file),
     Case("inputs", "--resume on a store of another layout version", "one-line error",

@@ -4,6 +4,7 @@ second process on a store that one is writing (refused, the first unharmed)."""
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -33,7 +34,8 @@ delay = float(sys.argv[2])
 if delay > 0:
     threading.Timer(delay, lambda: os.kill(os.getpid(), signal.SIGKILL)).start()
 print("started", flush=True)
-E.run_ensemble(runner, spec, sys.argv[1], resume=os.path.exists(sys.argv[1]), progress=False)
+E.run_ensemble(runner, spec, sys.argv[1], resume=os.path.exists(sys.argv[1]), progress=False,
+               workers=int(sys.argv[4]) if len(sys.argv) > 4 else 1)
 """
 
 
@@ -122,4 +124,64 @@ def test_a_second_process_on_a_busy_store_is_refused_and_the_first_is_unharmed(
     assert len(res.stderr.strip().splitlines()) == 1
     assert first.wait(timeout=120) == 0, first.stderr.read()
     assert not lock_path(store).exists() and not verify_store(store)
+    same_values(ref, store)
+
+
+def children(pid: int) -> list[int]:
+    """The processes whose parent is `pid` (Linux /proc)."""
+    out = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[1]) == pid:
+            out.append(int(stat.parent.name))
+    return out
+
+
+def finished(store) -> int:
+    try:
+        with xr.open_zarr(store) as ds:
+            return int((ds["run_status"].values == 0).sum())
+    except Exception:  # noqa: BLE001 - not there yet, or being written
+        return 0
+
+
+def alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != "Z"
+
+
+@pytest.mark.slow  # two spawned workers start up: about a minute on a busy machine
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs Linux /proc")
+def test_worker_processes_end_when_the_writer_is_killed(reference, driver, tmp_path):
+    ref, _ = reference
+    store = tmp_path / "pool.zarr"
+    first = subprocess.Popen([sys.executable, str(driver), str(store), "0", "0.5", "2"],
+                             stdout=subprocess.PIPE, text=True)
+    assert first.stdout.readline().strip() == "started"
+    workers = []
+    for _ in range(300):  # until the pool's two workers are up
+        workers = [p for p in children(first.pid) if "spawn_main" in
+                   Path(f"/proc/{p}/cmdline").read_bytes().decode(errors="replace")]
+        if len(workers) == 2:
+            break
+        time.sleep(0.05)
+    assert len(workers) == 2
+    for _ in range(600):  # until a batch is stored: the workers are past their start-up
+        if finished(store):
+            break
+        time.sleep(0.05)
+    first.kill()
+    first.wait()
+    deadline = time.time() + 30
+    while any(alive(p) for p in workers) and time.time() < deadline:
+        time.sleep(0.1)
+    assert not any(alive(p) for p in workers), "a worker outlived the killed writer"
+    summary = E.run_ensemble(runner(), spec(), store, resume=True, progress=False)
+    assert summary.n_ok == N
     same_values(ref, store)

@@ -48,9 +48,21 @@ def _run_batch(runner, indices: np.ndarray, fields: Mapping[str, np.ndarray]) ->
 _WORKER_RUNNER = None
 
 
-def _init_worker(runner) -> None:  # in a spawned worker: keep the runner for all its batches
+def _init_worker(runner, parent: int | None = None) -> None:
+    """In a spawned worker: keep the runner for all its batches, and end with the process
+    that started the pool (a worker must not outlive a writer killed with SIGKILL)."""
     global _WORKER_RUNNER
     _WORKER_RUNNER = runner
+    if parent is not None:
+        import threading
+
+        threading.Thread(target=_exit_with_parent, args=(parent,), daemon=True).start()
+
+
+def _exit_with_parent(parent: int, every: float = 0.5) -> None:
+    while os.getppid() == parent:
+        time.sleep(every)
+    os._exit(1)  # the pool's process is gone: nothing would read this worker's results
 
 
 def _pool_task(indices, fields) -> _BatchResult:
@@ -122,7 +134,7 @@ def _run_pool(runner, batches, fields_of, handle, workers) -> str:
     with _single_threaded_children():
         pool = ProcessPoolExecutor(max_workers=workers,
                                    mp_context=multiprocessing.get_context("spawn"),
-                                   initializer=_init_worker, initargs=(runner,))
+                                   initializer=_init_worker, initargs=(runner, os.getpid()))
         try:
             _window(lambda idx: pool.submit(_pool_task, idx, fields_of(idx)),
                     lambda fs: wait(fs, return_when=FIRST_COMPLETED).done,
