@@ -309,7 +309,7 @@ def kill_with_workers(s: Stores) -> Outcome:
     """SIGKILL of `vtcd ensemble --workers 2` (the writer; its spawned workers lose their
     parent) at three random moments, then --resume."""
     rng = np.random.default_rng(7)
-    same = killed = 0
+    same = killed = left = 0
     for k, delay in enumerate(rng.uniform(2.0, 6.0, 3)):
         store = s.root / f"killed-pool{k}.zarr"
         args = [sys.executable, "-m", "vtcd", "ensemble", s.config, *STATIC, "-n", 4 * N,
@@ -317,8 +317,13 @@ def kill_with_workers(s: Stores) -> Outcome:
         p = subprocess.Popen(list(map(str, args)), cwd=s.root, stdout=subprocess.DEVNULL,
                              stderr=subprocess.DEVNULL)
         time.sleep(delay)
+        workers = _spawned_children(p.pid)
         p.send_signal(signal.SIGKILL)
         killed += p.wait() == -signal.SIGKILL
+        deadline = time.time() + 60
+        while any(_alive(w) for w in workers) and time.time() < deadline:
+            time.sleep(0.2)
+        left += sum(_alive(w) for w in workers)
         full = s.root / f"uninterrupted-pool{k}.zarr"
         if k == 0:
             vtcd("ensemble", s.config, *STATIC, "-n", 4 * N, "--seed", SEED, "--batch", BATCH,
@@ -328,8 +333,30 @@ def kill_with_workers(s: Stores) -> Outcome:
         res = vtcd("ensemble", s.config, *STATIC, *args, *(["--resume"] if store.exists()
                                                              else []), cwd=s.root)
         same += res.returncode == 0 and same_store(reference, store)
-    return Outcome(f"{killed} of 3 killed mid-run; {same} of 3 resumed stores identical to "
-                   "the uninterrupted one", same == 3 and killed >= 2)
+    return Outcome(f"{killed} of 3 killed mid-run; {left} worker processes outlived their "
+                   f"writer by a minute; {same} of 3 resumed stores identical to the "
+                   "uninterrupted one", same == 3 and killed >= 2 and left == 0)
+
+
+def _spawned_children(pid: int) -> list[int]:
+    """The multiprocessing workers whose parent is `pid` (Linux /proc; [] elsewhere)."""
+    out = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            ppid = int(stat.read_text().rsplit(")", 1)[1].split()[1])
+            cmd = (stat.parent / "cmdline").read_bytes()
+        except (OSError, ValueError, IndexError):
+            continue
+        if ppid == pid and b"spawn_main" in cmd:
+            out.append(int(stat.parent.name))
+    return out
+
+
+def _alive(pid: int) -> bool:
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
 
 
 def output_is_a_file(s: Stores) -> Outcome:
@@ -387,7 +414,8 @@ ENSEMBLE = [
     Case("kill", "SIGKILL at 5 random moments, then --resume", "every resumed store equals "
          "the uninterrupted one, bit for bit", kill_and_resume),
     Case("kill", "SIGKILL of `vtcd ensemble --workers 2` at 3 random moments, then --resume",
-         "every resumed store equals the uninterrupted one", kill_with_workers),
+         "no worker left behind; every resumed store equals the uninterrupted one",
+         kill_with_workers),
     Case("inputs", "-o names an existing regular file", "usage error naming it",
          output_is_a_file),
     Case("inputs", "--resume on a store of another layout version", "one-line error",
