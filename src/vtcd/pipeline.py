@@ -34,7 +34,7 @@ __all__ = ["BuiltRun", "build", "run", "add_ride_indices"]
 class BuiltRun:
     """A run configuration built once, ready to run many samples.
 
-    ``simulation`` is the :class:`vtcd.simulation.Simulation`; ``x_offset`` the internal line
+    ``simulation`` is the :class:`vtcd.coupled.simulation.Simulation`; ``x_offset`` the internal line
     position of the user's x = 0. It pickles as its configuration only (a worker process
     builds its own model when it unpickles it)."""
 
@@ -56,8 +56,8 @@ class BuiltRun:
 
     # ------------------------------------------------------------------ building
     def _build(self) -> None:
-        from vtcd.integrators import Zhai
-        from vtcd.simulation import RunSettings, Simulation, start_position
+        from vtcd.coupled.integrators import Zhai
+        from vtcd.coupled.simulation import RunSettings, Simulation, start_position
 
         cfg = self.config
         track = cfg.track_parameters()
@@ -198,7 +198,7 @@ def _profile_name(cfg: RunConfig, name: str) -> str:
 def _split_per_pad(track):
     """The track with per-pad arrays of pad and CAM keys replaced by their mean (the window is
     built from it), and those arrays ``{key: values}`` (run as per-sample fields)."""
-    from vtcd.track.window import GROUP_KEYS
+    from vtcd.track.operator import GROUP_KEYS
 
     arrays = {k: np.asarray(track[k], dtype=float) for k in GROUP_KEYS
               if isinstance(track[k], np.ndarray) and track[k].ndim > 0}
@@ -222,7 +222,7 @@ def _check_per_pad(arrays: dict, n_pads: int, window: str) -> dict[str, np.ndarr
 def _random_fields(cfg: RunConfig, track, spacing: float) -> dict:
     """``{key: RandomField}`` of the ``[random]`` tables, on pad stations `spacing` m apart."""
     from vtcd.errors import VtcdError
-    from vtcd.track.window import GROUP_KEYS
+    from vtcd.track.operator import GROUP_KEYS
 
     out = {}
     for table in cfg.random:

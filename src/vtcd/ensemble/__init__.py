@@ -5,7 +5,7 @@ parameters (the ``[random."group.key"]`` tables of the run configuration), and s
 sample's responses beside its inputs in one Zarr store. The package is cut by job:
 
 * :mod:`vtcd.ensemble.spec` -- what is random (:class:`EnsembleSpec`, :class:`RandomKey`) and
-  the draw of the fields (:func:`draw_fields`; :func:`draw_run_fields` for a single run);
+  the draw of the fields (:func:`draw_fields`);
 * :mod:`vtcd.ensemble.runners` -- the per-batch simulate functions (:class:`DynamicRunner`, the
   coupled run of ``vtcd run``; :class:`StaticRunner`; :func:`register_runner`);
 * :mod:`vtcd.ensemble.executors` -- this process, spawned local workers, a Dask cluster;
@@ -31,7 +31,7 @@ _WHERE = {
                              "STATUS_SAMPLE_ERROR", "STATUS_BATCH_ERROR", "STATUS_CODES",
                              "status_attrs"),
     "vtcd.ensemble.spec": ("RandomKey", "EnsembleSpec", "FieldPoints", "draw_fields",
-                           "draw_run_fields", "apply_config_assignments", "TABLE_KEYS"),
+                           "apply_config_assignments", "TABLE_KEYS"),
     "vtcd.ensemble.runners": ("Runner", "StaticRunner", "DynamicRunner", "batch_dataset",
                               "make_runner", "register_runner", "RUNNERS"),
     "vtcd.ensemble.executors": ("THREAD_ENV",),

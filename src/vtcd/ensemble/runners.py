@@ -326,7 +326,7 @@ class DynamicRunner:
         return {"kind": self.kind, "config": self.config.to_toml()}
 
     def field_points(self, key: str) -> FieldPoints:
-        from vtcd.track.window import GROUP_KEYS
+        from vtcd.track.operator import GROUP_KEYS
 
         if key not in GROUP_KEYS:
             raise VtcdError(f"the dynamic runner cannot make {key} random per sample: use a "

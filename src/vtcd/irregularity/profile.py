@@ -144,10 +144,10 @@ class Irregularity:
         return (v[i + 1] - v[i]) / self.dx
 
     def on_rails(self, shift: float = 0.0):
-        """The per-rail form the coupled equations read (:class:`vtcd.system.RailIrregularity`,
+        """The per-rail form the coupled equations read (:class:`vtcd.coupled.system.RailIrregularity`,
         rows left and right rail), with x moved by `shift` m (user line coordinates ->
         the simulation's internal ones)."""
-        from vtcd.system import RailIrregularity
+        from vtcd.coupled.system import RailIrregularity
 
         z, y = self.rails()
         return RailIrregularity(self.x0 + float(shift), self.dx, np.ascontiguousarray(z),
