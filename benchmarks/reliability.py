@@ -188,12 +188,15 @@ def busy_store(flag: str):
     def run(s: Stores) -> Outcome:
         store = s.root / f"busy{flag}.zarr"
         slow = _slow_driver(s.root)
-        first = subprocess.Popen([sys.executable, str(slow), str(store), "0.3"],
+        first = subprocess.Popen([sys.executable, str(slow), str(store), "2.0"],
                                  stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         first.stdout.readline()
         _wait_for(lambda: (store / ".zmetadata").exists())
         second = s.ensemble(store, flag)
+        overlapped = first.poll() is None  # the first was still writing when the second ended
         rc = first.wait(timeout=300)
+        if not overlapped:
+            return Outcome("not exercised: the first run ended before the second started", False)
         intact = rc == 0 and same_store(s.reference, store)
         out = one_line_error(second, "in use by process")
         return Outcome(f"{out.observed}; first run: exit {rc}, "
@@ -254,7 +257,7 @@ def foreign_lock(s: Stores) -> Outcome:
 
 def replaced_store(s: Stores) -> Outcome:
     store = s.root / "replaced.zarr"
-    first = subprocess.Popen([sys.executable, str(_slow_driver(s.root)), str(store), "0.5"],
+    first = subprocess.Popen([sys.executable, str(_slow_driver(s.root)), str(store), "1.5"],
                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     first.stdout.readline()
     _wait_for(lambda: (store / ".zmetadata").exists())
@@ -275,7 +278,7 @@ def kill_and_resume(s: Stores) -> Outcome:
     same = killed = 0
     for k, delay in enumerate(rng.uniform(0.0, 2.5, 5)):
         store = s.root / f"killed{k}.zarr"
-        p = subprocess.Popen([sys.executable, str(slow), str(store), "0.1"],
+        p = subprocess.Popen([sys.executable, str(slow), str(store), "0.4"],
                              stdout=subprocess.PIPE, text=True)
         p.stdout.readline()
         time.sleep(delay)

@@ -102,7 +102,7 @@ def test_a_second_process_on_a_busy_store_is_refused_and_the_first_is_unharmed(
         reference, driver, tmp_path):
     ref, _ = reference
     store = tmp_path / "busy.zarr"
-    first = subprocess.Popen([sys.executable, str(driver), str(store), "0", "1.0"],
+    first = subprocess.Popen([sys.executable, str(driver), str(store), "0", "2.0"],
                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     assert first.stdout.readline().strip() == "started"
     for _ in range(200):
