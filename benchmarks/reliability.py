@@ -276,7 +276,7 @@ def kill_and_resume(s: Stores) -> Outcome:
     rng = np.random.default_rng(20261215)
     slow = _slow_driver(s.root)
     same = killed = 0
-    for k, delay in enumerate(rng.uniform(0.0, 2.5, 5)):
+    for k, delay in enumerate(rng.uniform(0.0, 2.0, 5)):
         store = s.root / f"killed{k}.zarr"
         p = subprocess.Popen([sys.executable, str(slow), str(store), "0.4"],
                              stdout=subprocess.PIPE, text=True)
