@@ -56,6 +56,10 @@ class Forward:
     def length(self) -> float:
         return float(self.simulation.settings.length)
 
+    @property
+    def config_text(self) -> str:
+        return self.config.to_toml()
+
     def record_x(self) -> np.ndarray:
         """Car-body centre positions (m, user coordinates) of a run's records."""
         s = self.simulation.settings
