@@ -162,28 +162,74 @@ def cv_eq18_from_cv(kind: str, cv: float) -> float:
     return float(optimize.brentq(lambda c: actual(c) - cv, 1e-4, hi))
 
 
+def _moments_given_lc(m, C, R, kurt_factor):
+    """Method-of-moments sigma^2 with the map's noise removed, and the sampling law of s^2.
+
+    E[s^2] = a sigma^2 + b with a = (tr R - 1'R1/n)/(n-1), b = (tr C - 1'C1/n)/(n-1);
+    Var(s^2) = 2 tr((P S)^2)/(n-1)^2 for a Gaussian field (P the centring projector, S the
+    covariance), scaled by (kurtosis - 1)/2 for another marginal; s^2 is taken as a scaled
+    chi-square with nu = 2 E^2 / Var (Satterthwaite)."""
+    n = m.size
+    s2 = float(np.var(m, ddof=1))
+    a = (np.trace(R) - R.sum() / n) / (n - 1)
+    b = (np.trace(C) - C.sum() / n) / (n - 1)
+    sigma2 = max((s2 - b) / a, 1e-12 * s2)
+    S = sigma2 * R + C
+    PS = S - S.mean(axis=0, keepdims=True)
+    PS = PS - PS.mean(axis=1, keepdims=True)
+    var_s2 = 2.0 * np.sum(PS * PS.T) / (n - 1) ** 2 * kurt_factor
+    nu = 2.0 * (a * sigma2 + b) ** 2 / var_s2
+    var_mu = S.sum() / n**2
+    return s2, a, b, sigma2, nu, var_mu
+
+
+def moment_draws(m, C, x, lc_grid, lc_weights, rng, n_draws):
+    """Draws of (mu, sigma, L_c): L_c from its grid posterior, sigma^2 by inverting the
+    scaled-chi-square pivot of s^2, mu normal around the map's mean with its variance
+    1'S1/n^2 (the field's correlation and the map's noise both widen it)."""
+    centred = m - m.mean()
+    kurt = float(np.mean(centred**4) / np.mean(centred**2) ** 2)
+    kurt_factor = float(np.clip((kurt - 1.0) / 2.0, 0.3, 3.0))
+    picks = rng.choice(len(lc_grid), size=n_draws, p=lc_weights)
+    mu = np.empty(n_draws)
+    sigma = np.empty(n_draws)
+    point = 0.0
+    for j in np.unique(picks):
+        idx = np.flatnonzero(picks == j)
+        s2, a, b, sigma2, nu, var_mu = _moments_given_lc(m, C, triangular(x, lc_grid[j]),
+                                                         kurt_factor)
+        chi = rng.chisquare(nu, idx.size) / nu
+        sigma[idx] = np.sqrt(np.maximum((s2 / chi - b) / a, 1e-12 * s2))
+        mu[idx] = m.mean() + np.sqrt(var_mu) * rng.standard_normal(idx.size)
+        point += lc_weights[j] * sigma2
+    wsum = float(np.sum(lc_weights[np.unique(picks)]))
+    return mu, sigma, np.asarray(lc_grid)[picks], float(np.sqrt(point / wsum))
+
+
 def estimate_theta(k_map, cov_log, x, spacing: float, rng=None, n_draws: int = 4000) -> Theta:
-    """theta from the map (N/m) and the covariance of ln k (delta method to N/m)."""
+    """theta from the map (N/m) and the covariance of ln k (delta method to N/m).
+
+    The correlation length comes from the Gaussian hierarchical grid posterior; the mean and
+    the spread from moments with the map's noise removed (the Gaussian likelihood's sigma
+    leans on R^-1, which for a triangular correlation is nearly singular at some wavelengths
+    and overstated the CV by about 10 % on correlated test fields; moments do not)."""
     k_map = np.asarray(k_map, float)
+    x = np.asarray(x, float)
     if k_map.size < 8:
         raise VtcdError(f"{k_map.size} pads in the map; a distribution needs at least 8 "
                         "(measure a longer line)")
     # delta method with the map's mean square, not each pad's own value: weights that follow
     # each pad's noisy estimate would bias the mean low
     C = cov_log * np.mean(k_map**2)
-    cv_g, lc_g, w, mus, vs = moment_posterior(k_map, C, np.asarray(x, float))
+    _, lc_g, w, _, _ = moment_posterior(k_map, C, x)
     rng = np.random.default_rng(0) if rng is None else rng
-    flat = w.ravel()
-    cells = rng.choice(flat.size, size=n_draws, p=flat)
-    mu_draw = mus.ravel()[cells] + np.sqrt(vs.ravel()[cells]) * rng.standard_normal(n_draws)
-    i_cv, i_lc = np.unravel_index(cells, w.shape)
-    # the grid is in units of the map's average: sigma = cv_grid * mean(map)
-    sigma_draw = cv_g[i_cv] * np.mean(k_map)
-    cv_draw = sigma_draw / mu_draw
-    lc_draw = lc_g[i_lc]
-    mean = float(np.median(mu_draw))
-    cv = float(np.median(cv_draw))
     lc_marg = w.sum(axis=0)
+    lc_marg = lc_marg / lc_marg.sum()
+    mu_draw, sigma_draw, lc_draw, sigma_hat = moment_draws(k_map, C, x, lc_g, lc_marg, rng,
+                                                           n_draws)
+    cv_draw = sigma_draw / mu_draw
+    mean = float(np.mean(k_map))
+    cv = sigma_hat / mean
     lc = float(lc_g[np.argmax(lc_marg)])
     n_eff_scale = 1.0 / max(1.0, lc / spacing)
     sd = np.sqrt(np.diag(C))
@@ -192,8 +238,9 @@ def estimate_theta(k_map, cov_log, x, spacing: float, rng=None, n_draws: int = 4
     cv18 = cv_eq18_from_cv(family, cv)
     marg = make_marginal(family, mean / _mean_ratio(family, cv18), cv18)
     pdf_x = np.linspace(marg.ppf(1e-4), marg.ppf(1 - 1e-4), 401)
+    ones = np.ones(n_draws)
     return Theta(family, probs, mean, cv, cv18, mean / _mean_ratio(family, cv18), lc,
-                 tuple(_weighted_quantiles(mu_draw, np.ones(n_draws), (0.05, 0.95))),
-                 tuple(_weighted_quantiles(cv_draw, np.ones(n_draws), (0.05, 0.95))),
-                 tuple(_weighted_quantiles(lc_draw, np.ones(n_draws), (0.05, 0.95))),
+                 tuple(_weighted_quantiles(mu_draw, ones, (0.05, 0.95))),
+                 tuple(_weighted_quantiles(cv_draw, ones, (0.05, 0.95))),
+                 tuple(_weighted_quantiles(lc_draw, ones, (0.05, 0.95))),
                  pdf_x, marg.pdf(pdf_x), float(np.std(k_map) / np.mean(k_map)))
