@@ -140,6 +140,7 @@ class MapProblem:
         self.active, self.colours = self._colouring()
         self.n_sims = 0
         self.cache = _Cache(cache_dir, f"{forward.config_text}|{key}")
+        self.show_bar = progress is not None      # the simulations' own bar with its ETA
         self.progress = progress or (lambda msg: None)
 
     # -------------------------------------------------------------- structure
@@ -169,7 +170,7 @@ class MapProblem:
         got = self.cache.get(values)
         if got is None:
             t0 = time.perf_counter()
-            ds = self.fw.simulate(self.key, values)
+            ds = self.fw.simulate(self.key, values, progress=self.show_bar)
             if np.any(ds["run_status"].values != 0):
                 raise VtcdError("a simulation of the estimate diverged; the measured record may "
                                 "not fit the configuration (speed, vehicle, irregularity)")

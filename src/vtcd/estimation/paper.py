@@ -119,10 +119,11 @@ def paper_method(fw, measured, target, *, noise=None, n_samples: int = 32, segme
 
     if n_samples < 2 or segments < 1:
         raise VtcdError(f"--samples {n_samples} and --segments {segments}: need V >= 2, A >= 1")
+    bar = progress is not None       # the simulations' own progress bar with its ETA
     progress = progress or (lambda msg: None)
     table = generator_table(fw, target, generator_cv, family, correlation_length)
     core = _estimate_once(fw, measured, target, table, n_samples, segments, Q, seed,
-                          cache_dir, progress, batch)
+                          cache_dir, progress, batch, bar)
     values, arrays = core["values"], core["arrays"]
     n_sims = core["n"]
     diagnostics = []
@@ -131,7 +132,7 @@ def paper_method(fw, measured, target, *, noise=None, n_samples: int = 32, segme
             t2 = dict(table, cv=float(table["cv"]) * factor)
             try:
                 other = _estimate_once(fw, measured, target, t2, n_samples, segments, Q, seed,
-                                       cache_dir, progress, batch)
+                                       cache_dir, progress, batch, bar)
             except VtcdError as exc:
                 diagnostics.append(f"generator CV x{factor:g}: not possible ({exc})")
                 continue
@@ -146,7 +147,8 @@ def paper_method(fw, measured, target, *, noise=None, n_samples: int = 32, segme
     return EstimateResult("paper", target, values, arrays)
 
 
-def _estimate_once(fw, measured, target, table, V, A, Q, seed, cache_dir, progress, batch):
+def _estimate_once(fw, measured, target, table, V, A, Q, seed, cache_dir, progress, batch,
+                   bar=False):
     from vtcd.estimation.padmap import _Cache, under_wheel_channels
 
     x_rec = fw.record_x()
@@ -160,7 +162,7 @@ def _estimate_once(fw, measured, target, table, V, A, Q, seed, cache_dir, progre
         got = cache.get(chunk)
         if got is None:
             t0 = time.perf_counter()
-            ds = fw.simulate(target, chunk)
+            ds = fw.simulate(target, chunk, progress=bar)
             got = under_wheel_channels(ds)
             cache.put(chunk, got)
             progress(f"  paper generator cv {table['cv']}: samples {b0 + 1}-{b0 + len(chunk)} "

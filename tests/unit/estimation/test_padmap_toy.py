@@ -44,7 +44,7 @@ class ToyForward:
             out[:, :, w, :] = y[:, :, None]
         return out
 
-    def simulate(self, key, values):
+    def simulate(self, key, values, progress=False):
         r = self.response(values)
         dims = ("sample", "time", "wheelset", "side")
         return xr.Dataset({"rail_displacement_z": (dims, r), "wheel_rail_force_z": (dims, r),
