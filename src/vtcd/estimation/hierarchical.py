@@ -114,9 +114,11 @@ def _family_loglik(kind, mean, cv, m, sd):
     except VtcdError:
         return -np.inf
     lo, hi = marg.ppf(1e-6), marg.ppf(1 - 1e-6)
-    grid = np.linspace(lo - 6 * sd.max(), hi + 6 * sd.max(), 500)
+    grid = np.linspace(lo - 6 * sd.max(), hi + 6 * sd.max(), 1500)
     f = marg.pdf(grid)
     dk = grid[1] - grid[0]
+    # a noise narrower than the grid would alias; two grid steps of smoothing at least
+    sd = np.maximum(sd, 2.0 * dk)
     dens = stats.norm.pdf((m[:, None] - grid[None, :]) / sd[:, None]) / sd[:, None]
     p = dens @ f * dk
     return float(np.sum(np.log(np.maximum(p, 1e-300))))
