@@ -33,7 +33,8 @@ def group():
 
     MEASURED is a CSV (x or time column, then channels such as rail_displacement_z_w1_left) or a
     `vtcd run` netCDF; CONFIG is the run configuration of the measurement (vehicle, speed, line,
-    irregularity). `vtcd estimate check` runs blind checks on synthetic cases."""
+    irregularity). The options of an estimate: `vtcd estimate file --help` (the word `file` may
+    be left out). `vtcd estimate check` runs blind checks on synthetic cases."""
 
 
 def _noise_values(noise):
@@ -54,7 +55,7 @@ def _noise_values(noise):
     return out
 
 
-@group.command("file", hidden=True)
+@group.command("file")
 @click.argument("measured", type=click.Path(dir_okay=False, path_type=Path))
 @click.argument("config", required=False, type=click.Path(dir_okay=False, path_type=Path))
 @click.option("--channel", "channels", multiple=True, metavar="NAME",
@@ -83,6 +84,7 @@ def _noise_values(noise):
 @click.option("--quiet", is_flag=True, help="No progress messages.")
 def estimate_file(measured, config, channels, method, noise, target, output, as_json,
                   plot_dir, cache_dir, n_samples, segments, generator_cv, assignments, quiet):
+    """Estimate from MEASURED (CSV or `vtcd run` netCDF) with the run configuration CONFIG."""
     from vtcd.estimation.api import estimate
 
     progress = None if (quiet or as_json) else (lambda msg: click.echo(msg, err=True))
