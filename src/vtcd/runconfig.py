@@ -219,7 +219,7 @@ def add_ride_indices(ds):
     for comp, direction in (("z", "vertical"), ("y", "lateral")):
         acc = ds[f"carbody_acceleration_{comp}"].transpose(..., "position", "time")
         # one index per position (and sample); NaN for a record under 16 samples
-        flat = acc.values.reshape(-1, t.size)
+        flat = acc.values.reshape(int(np.prod(acc.shape[:-1])), t.size)
         vals = np.array([sperling_index(a, fs, direction)
                          if t.size >= 16 and np.all(np.isfinite(a)) else np.nan
                          for a in flat]).reshape(acc.shape[:-1])

@@ -171,9 +171,11 @@ def test_wheelsets_follow_an_alignment_bump_and_settle(vehicle, tables, track_pa
     a = np.where((x > 45) & (x < 55), 0.003 * np.sin(np.pi * (x - 45) / 10) ** 2, 0.0)
     irr = Irregularity(0.0, 0.1, np.zeros((2, x.size)), np.stack([a, a]))
     sim = Simulation(vehicle, track_params, tables, irr,
-                     RunSettings(length=110.0, run_in=0.0, record_every=20))
+                     RunSettings(length=200.0, run_in=0.0, record_every=20))
     ds = sim.run()
     y = np.abs(ds["wheelset_displacement_y"].values[0])
     pos = ds["vehicle_position"].values[0] - sim.x_start
     assert 0.5e-3 < y.max() < 4e-3                     # it follows the kink
-    assert y[pos > 90].max() < 0.05 * y.max()          # and settles
+    assert y[pos > 160].max() < 0.05 * y.max()         # and settles,
+    envelope = [y[(pos >= lo) & (pos < lo + 20)].max() for lo in range(40, 200, 20)]
+    assert np.all(np.diff(envelope) < 0)               # decaying all the way

@@ -32,6 +32,9 @@ def group(config, output, assignments, plot_dir, quiet):
     wall = time.perf_counter() - t0
     ds = finish(ds.isel(sample=0, drop=True), prep, config_text(cfg), wall)
     write_netcdf(ds, output)
+    from vtcd.coupled.results import raise_if_diverged
+
+    raise_if_diverged(ds, str(output))
     if not quiet:
         from rich.console import Console
 

@@ -66,7 +66,7 @@ class WheelRailTables:
         """Table values of one side at relative displacement(s) d (linear, clamped)."""
         d = np.asarray(d, dtype=float)
         n = self.data.shape[2]
-        t = np.clip((d - self.d0) / self.dd, 0.0, n - 1 - 1e-12)
+        t = np.clip(np.nan_to_num((d - self.d0) / self.dd, nan=0.0), 0.0, n - 1 - 1e-12)
         k = t.astype(int)
         w = t - k
         return self.data[side][:, k] * (1 - w) + self.data[side][:, k + 1] * w

@@ -77,10 +77,15 @@ def newmark_linear(M, C, K, force, x0, v0, dt: float, n_steps: int, beta=0.25, g
 
 
 def highest_frequency(K: sp.spmatrix, m_lumped: np.ndarray) -> float:
-    """Largest omega (rad/s) of K phi = omega^2 diag(m) phi (Lanczos on M^-1/2 K M^-1/2)."""
+    """Largest omega (rad/s) of K phi = omega^2 diag(m) phi (Lanczos on M^-1/2 K M^-1/2).
+
+    Deterministic: Lanczos starts from a fixed vector (not ARPACK's random one) and converges
+    to 1e-10, so the same model gives the same limit in every call."""
     s = sp.diags(1.0 / np.sqrt(m_lumped))
     A = (s @ K @ s).tocsr()
-    lam = spl.eigsh(A, k=1, which="LA", return_eigenvectors=False, tol=1e-6, maxiter=5000)[0]
+    start = np.random.default_rng(20240).standard_normal(A.shape[0])
+    lam = spl.eigsh(A, k=1, which="LA", return_eigenvectors=False, tol=1e-10, maxiter=20000,
+                    v0=start)[0]
     return float(np.sqrt(max(lam, 0.0)))
 
 
@@ -93,9 +98,32 @@ def stable_dt(K: sp.spmatrix, m_lumped: np.ndarray, extra_omega: float = 0.0,
     return safety * 2.0 / w
 
 
-def check_dt(dt: float, limit: float) -> None:
+def check_dt(dt: float, limit: float, where: str = "") -> None:
+    """Refuse a step above the stability limit; ``where`` names the part of the model that
+    sets the limit (appended to the message)."""
     if not (np.isfinite(dt) and dt > 0):
         raise ModelError(f"time step dt = {dt!r} s must be a positive number")
     if dt > limit:
-        raise ModelError(f"time step dt = {dt:.3g} s exceeds the stability limit {limit:.3g} s of "
-                         f"the explicit integrator for this model; use dt <= {limit:.3g} s")
+        shown_dt, shown_limit = distinct_digits(dt, limit)
+        place = f" ({where})" if where else ""
+        raise ModelError(f"time step dt = {shown_dt} s exceeds the stability limit {shown_limit} s "
+                         f"of the explicit integrator for this model{place}; use dt <= "
+                         f"{round_down(limit, 4):g} s")
+
+
+def distinct_digits(a: float, b: float, least: int = 6) -> tuple[str, str]:
+    """a and b printed with the fewest significant digits (at least ``least``) that tell them
+    apart."""
+    for digits in range(least, 18):
+        sa, sb = f"{a:.{digits}g}", f"{b:.{digits}g}"
+        if sa != sb:
+            return sa, sb
+    return repr(a), repr(b)
+
+
+def round_down(x: float, digits: int) -> float:
+    """x rounded towards zero to ``digits`` significant digits."""
+    if x == 0 or not np.isfinite(x):
+        return x
+    scale = 10.0 ** (np.floor(np.log10(abs(x))) - digits + 1)
+    return float(np.floor(x / scale) * scale)

@@ -25,12 +25,12 @@ _NO = len(OUT)
 def _grid(x0, dx, n, x):
     """Cell k and weight w of x on the uniform grid x0 + i dx (n points), clamped at the ends."""
     t = (x - x0) / dx
-    if t <= 0.0:
-        return 0, 0.0
     if t >= n - 1:
         return n - 2, 1.0
-    k = int(t)
-    return k, t - k
+    if t > 0.0:
+        k = int(t)
+        return k, t - k
+    return 0, 0.0  # below the grid, or NaN (a diverged sample): never an index out of range
 
 
 @numba.njit(cache=True)

@@ -11,6 +11,7 @@ import xarray as xr
 
 from vtcd import __version__
 from vtcd.coupled.system import O
+from vtcd.errors import ModelError
 from vtcd.track.layout import SIDES
 
 RUN_OK, RUN_DIVERGED = 0, 1
@@ -30,6 +31,7 @@ class Recorder:
         self.t: list[float] = []
         self.status = np.zeros(n_samples, dtype=np.int32)
         self.diverged_at = np.full(n_samples, np.nan)
+        self.diverged_x = np.full(n_samples, np.nan)
         veh = sim.vehicle
         self.positions = np.array([veh.body("bogie1").position[0], 0.0,
                                    veh.body("bogie2").position[0]])
@@ -103,25 +105,49 @@ class Recorder:
         for k, v in vals.items():
             self._add("probe_" + k, v)
 
-    def diverged(self, t):
-        bad = ~np.all(np.isfinite(np.nan_to_num(self.rows["P"][-1], nan=np.inf)), axis=(0, 1)) \
-            if self.rows.get("P") else np.ones(self.S, bool)
-        self.status[bad] = RUN_DIVERGED
-        self.diverged_at[bad] = t
+    def diverged(self, bad, t_end: float, x_end: float):
+        """Mark the samples ``bad`` (S,) whose state went non-finite by time ``t_end`` with the
+        car at user line position ``x_end``: when and where is the first record with a
+        non-finite wheel-rail force, or (none yet) the end of the steps just taken."""
+        new = np.asarray(bad) & (self.status == RUN_OK)
+        P = np.stack(self.rows["P"]) if self.rows.get("P") else np.zeros((0, 4, 2, self.S))
+        finite = np.all(np.isfinite(P), axis=(1, 2))  # (records, S)
+        x0 = self.sim.x_origin
+        for j in np.flatnonzero(new):
+            first = np.flatnonzero(~finite[:, j])
+            if first.size:
+                self.diverged_at[j] = self.t[first[0]]
+                self.diverged_x[j] = float(self.rows["x"][first[0]][j]) - x0
+            else:
+                self.diverged_at[j], self.diverged_x[j] = t_end, x_end
+            self.status[j] = RUN_DIVERGED
+
+    def _empty_rows(self) -> dict[str, np.ndarray]:
+        """Zero-record arrays of every recorded row (a run that diverged before its first
+        record still gives a Dataset)."""
+        S, n_p = self.S, self.probes.size
+        shapes = {**{k: (4, 2) for k in ("P", "Q", "N", "ZR", "YR", "FX", "AZR", "AYR")},
+                  "ACZ": (3,), "ACY": (3,), "YW": (4,), "x": ()}
+        if n_p:
+            shapes.update({"probe_" + k: (n_p, 2) for k in
+                           ("rz", "ry", "raz", "ray", "sz", "saz", "pf")})
+        return {k: np.zeros((0,) + v + (S,)) for k, v in shapes.items()}
 
     # ------------------------------------------------------------------ dataset
     def dataset(self, sample_ids=None) -> xr.Dataset:
         sim = self.sim
         s = sim.settings
         t = np.asarray(self.t)
-        st = {k: np.stack(v, axis=0) for k, v in self.rows.items()}  # (time, ..., S)
+        st = self._empty_rows()
+        st.update({k: np.stack(v, axis=0) for k, v in self.rows.items()})  # (time, ..., S)
 
         def per_sample(a):
             return np.moveaxis(a, -1, 0)  # (S, time, ...)
 
         wheels = ("sample", "time", "wheelset", "side")
         P, Q = per_sample(st["P"]), per_sample(st["Q"])
-        static = P.mean(axis=1, keepdims=True) if t.size else P
+        static = P.mean(axis=1, keepdims=True) if t.size else np.full(P.shape[:1] + (1,)
+                                                                     + P.shape[2:], np.nan)
         data = {
             "wheel_rail_force_z": _var(wheels, P, "N", "wheel-rail vertical force (compression)"),
             "wheel_rail_force_y": _var(wheels, Q, "N",
@@ -154,6 +180,11 @@ class Recorder:
                                      "car-body centre position along the line"),
             "run_status": (("sample",), self.status,
                            {"long_name": "run status (0 ok, 1 diverged)", "units": "1"}),
+            "diverged_time": _var(("sample",), self.diverged_at, "s",
+                                  "time of the first non-finite response (NaN: finite run)"),
+            "diverged_position": _var(("sample",), self.diverged_x, "m",
+                                      "car-body centre position (x = 0 where recording starts) "
+                                      "at the first non-finite response (NaN: finite run)"),
             "static_wheel_load": _var(("sample", "wheelset", "side"), static[:, 0], "N",
                                       "mean wheel load over the record"),
         }
@@ -199,6 +230,38 @@ class Recorder:
                  "track_set": sim.params.name, "profiles": " on ".join(sim.tables.names),
                  "conventions": "x along the track, y right, z down; SI units"}
         return xr.Dataset(data, coords=coords, attrs=attrs)
+
+
+class RunDiverged(ModelError):
+    """A run whose response went non-finite; its partial result is kept, marked diverged."""
+
+
+def divergence_message(ds, dt_hint: bool = True) -> str | None:
+    """One line saying which samples diverged, when and where (None if all stayed finite)."""
+    status = np.atleast_1d(np.asarray(ds["run_status"].values))
+    bad = np.flatnonzero(status == RUN_DIVERGED)
+    if not bad.size:
+        return None
+    t = np.atleast_1d(ds["diverged_time"].values)
+    x = np.atleast_1d(ds["diverged_position"].values)
+    j = bad[int(np.nanargmin(np.where(np.isfinite(t[bad]), t[bad], np.inf)))] \
+        if np.any(np.isfinite(t[bad])) else bad[0]
+    which = "" if status.size == 1 else f" (sample {j}; {bad.size} of {status.size} diverged)"
+    msg = (f"the simulation diverged (non-finite response) at t = {t[j]:.6g} s with the car "
+           f"body at x = {x[j]:.6g} m{which}")
+    if dt_hint and "dt_s" in ds.attrs:
+        msg += (f"; dt = {ds.attrs['dt_s']:.6g} s (stability limit "
+                f"{ds.attrs.get('stability_limit_dt_s', float('nan')):.6g} s)")
+    return msg
+
+
+def raise_if_diverged(ds, where: str = "") -> None:
+    """Raise ``RunDiverged`` naming when and where the run diverged; ``where`` says where the
+    partial result was kept."""
+    msg = divergence_message(ds)
+    if msg is not None:
+        kept = f"; the partial result is in {where}, marked run_status = 1" if where else ""
+        raise RunDiverged(msg + kept)
 
 
 def _track_frame_lateral(Q):

@@ -235,18 +235,52 @@ class Simulation:
                              shape=(sysm.n, sysm.n))
 
     # ------------------------------------------------------------------ stability
-    def stable_dt(self, groups) -> float:
-        """Stability limit of the explicit step for the stiffest sample's pads."""
-        gmax = {k: v.max(axis=1)[: self.op.n_groups] for k, v in groups.items()}
-        K = self.op.stiffness({k: v for k, v in gmax.items()})
-        m = self.op.m_lumped
+    def stability_limit(self, line_groups) -> tuple[float, int]:
+        """Stability limit (s) of the explicit step over every track window the run will see,
+        and the first line slab of the window that sets it.
+
+        Each window is taken at the largest value over the batch's samples of every pad and CAM
+        stiffness: the track's eigenvalues grow with each of them (the unit matrices are
+        positive semi-definite), so that window bounds every sample's."""
+        extra = self._contact_omega()
+        stiff = [k for k in GROUP_KEYS if GROUP_KEYS[k][1] == "K"]
+        best, at, seen = np.inf, 0, {}
+        for first in self.window_firsts():
+            g = {k: v.max(axis=1) for k, v in self.window_groups(line_groups, first).items()}
+            key = b"".join(g[k].tobytes() for k in stiff)
+            if key not in seen:
+                seen[key] = stable_dt(self.op.stiffness(g), self.op.m_lumped, extra_omega=extra)
+            if seen[key] < best:
+                best, at = seen[key], first
+        return best, at
+
+    def stable_dt(self, line_groups) -> float:
+        """The stability limit (s) over every window of the run (see ``stability_limit``)."""
+        return self.stability_limit(line_groups)[0]
+
+    def _contact_omega(self) -> float:
+        """A wheel on its rail node through the linearised Hertz spring (rad/s)."""
         gh = float(self.tables.at(0, 0.0)[TF["GH"]])
         p = 3.0 * 7e4  # a generous wheel load for the Hertz tangent
         k_h = 1.5 * p ** (1 / 3) / gh
         m_node = self.params["rail.mass_per_length"] * self.op.rail_h / 2
         m_wheel = self.vehicle.body(self.vehicle.wheelsets[0]).mass / 2
-        extra = np.sqrt(k_h * (1 / m_node + 1 / m_wheel))
-        return stable_dt(K, m, extra_omega=extra)
+        return float(np.sqrt(k_h * (1 / m_node + 1 / m_wheel)))
+
+    def window_firsts(self) -> range:
+        """First line slab of each track window the run steps through (one for the full line):
+        the cyclic window shifts each time the car passes half the window plus a pitch."""
+        if self.settings.window != "cyclic":
+            return range(1)
+        s = self.settings
+        travel = self.n_steps * s.speed * s.dt
+        half_window = s.window_slabs * self.pitch / 2
+        shifts = int(np.floor((self.x_start + travel - half_window) / self.pitch + 1e-9))
+        return range(min(max(shifts, 0), self.n_line_slabs - s.window_slabs) + 1)
+
+    def window_origin(self, first_slab: int) -> float:
+        """User line coordinate (m, 0 where recording starts) of a window's first slab."""
+        return first_slab * self.pitch - self.x_origin
 
     # ------------------------------------------------------------------ time loop
     def run(self, fields: dict | None = None, n_samples: int | None = None,
@@ -265,7 +299,9 @@ class Simulation:
         self.system.partition({k: float(v.flat[0]) for k, v in lg.items() if np.all(v == v.flat[0])})
         first_slab = 0
         gw = self.window_groups(lg, first_slab)
-        check_dt(s.dt, self.stable_dt(gw))
+        limit, worst = self.stability_limit(lg)
+        self.last_stability_limit = limit
+        check_dt(s.dt, limit, where=self._window_text(worst))
         sysm, n_t = self.system, self.system.n_t
         x_car, x_w0 = self.x_start, 0.0
         X = self.static_state(gw, x_car, x_w0)
@@ -315,18 +351,27 @@ class Simulation:
                 x_w0 += self.pitch
                 first_slab += 1
                 gw = self.window_groups(lg, first_slab)
-            if not np.all(np.isfinite(X[n_t:])):
-                rec.diverged(n * s.dt)
+            bad = ~np.all(np.isfinite(X), axis=0)
+            if np.any(bad & (rec.status == 0)):
+                rec.diverged(bad, n * s.dt, x_w0 + x_car - self.x_origin)
+            if np.all(bad):  # the samples that stay finite run on
                 break
             bar.advance(k)
         bar.close()
         t3 = time.perf_counter()
         ds = rec.dataset(sample_ids)
+        ds.attrs["stability_limit_dt_s"] = limit
         clock["dataset"] = time.perf_counter() - t3
         clock["total"] = time.perf_counter() - t0
         clock["shifts"] = clock["total"] - sum(v for k, v in clock.items() if k != "total")
         self.last_timing = clock  # where the time went (s), for benchmarks
         return ds
+
+    def _window_text(self, first_slab: int) -> str:
+        if self.settings.window != "cyclic":
+            return "the full line at its stiffest sample's pads"
+        return (f"the {self.settings.window_slabs}-slab track window from line x = "
+                f"{self.window_origin(first_slab):.6g} m at its stiffest sample's pads")
 
     def _record_offsets(self, n: int, k: int) -> np.ndarray:
         """Record step numbers in (n, n + k]."""
