@@ -3,7 +3,11 @@
 Conventions (as in the rest of vtcd): x forward, y right, z down. Wheel-rail forces are in N;
 the vertical wheel-rail force P (``wheel_rail_force_z``) is taken positive in compression
 (the wheel pressing down on the rail, +z), so a wheel in contact has P > 0 and P <= 0 means
-lift-off. Lateral forces Q (``wheel_rail_force_y``) are in the track frame (y to the right).
+lift-off. Lateral forces Q (``wheel_rail_force_y``) act on each rail and are positive towards
+that rail's field side (away from the track centre), as vtcd results store them (the recorded
+variables' table, ``vtcd.coupled.variables``); the wheelset lateral force H is then
+Q_right - Q_left in the track frame (y to the right). The recorder computes its derived
+variables with the functions of this module, so a result and its summary agree.
 
 Ride index (Sperling, spectral method of GB 5599)
 -------------------------------------------------
@@ -230,19 +234,23 @@ def derailment_coefficient(Q, P, *, absolute: bool = True, window: float | None 
     return _like(ratio, P if _is_dataarray(P) else Q)
 
 
-def wheel_unloading_rate(P, P_static):
+def wheel_unloading_rate(P, P_static, *, invalid: str = "raise"):
     """Wheel unloading rate Delta P / P_bar = (P_static - P) / P_static (GB 5599 轮重减载率).
 
     ``P_static`` is the static wheel load of that wheel (broadcast against P), or, as GB 5599
     defines P_bar, the mean static load of the two wheels of the wheelset: pass whichever
     applies. 0 = static, 1 = lift-off, > 1 = P < 0 (not physical for a contact force).
-    Negative values mean the wheel is loaded above its static load.
+    Negative values mean the wheel is loaded above its static load. A static load that is not
+    positive raises, or with ``invalid="nan"`` gives NaN there (a diverged record).
     """
     p = np.asarray(P, dtype=float)
     p0 = np.asarray(P_static, dtype=float)
-    if np.any(~(p0 > 0)):
+    bad = ~(p0 > 0)
+    if np.any(bad) and invalid != "nan":
         raise VtcdError("wheel_unloading_rate: the static wheel load must be > 0 N")
-    return _like((p0 - p) / p0, P)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        rate = np.where(bad, np.nan, (p0 - p) / np.where(bad, 1.0, p0))
+    return _like(rate, P)
 
 
 def wheelset_unloading_rate(P_left, P_right):
@@ -261,16 +269,16 @@ def wheelset_unloading_rate(P_left, P_right):
 
 
 def wheelset_lateral_force(Q_left, Q_right):
-    """Wheelset (axle, track-shifting) lateral force H = Q_left + Q_right (N).
+    """Wheelset (axle, track-shifting) lateral force H = Q_right - Q_left (N).
 
-    Both forces in the same track frame (y to the right), so H is the net lateral force of
-    the wheelset on the track, positive to the right; compare |H| with :func:`prudhomme_limit`.
-    (With forces taken positive towards each wheel's own field side, H would instead be
-    Q_right - Q_left.)
+    Q_left and Q_right are the lateral forces on the two rails, each positive towards its own
+    field side (vtcd's ``wheel_rail_force_y``): the left rail's field side is -y, so H is the
+    net lateral force of the wheelset on the track in the track frame, positive to the right.
+    Compare |H| with :func:`prudhomme_limit`.
     """
     if _is_dataarray(Q_left) and _is_dataarray(Q_right):
-        return _drop_scalar_coords(Q_left) + _drop_scalar_coords(Q_right)
-    return np.asarray(Q_left, dtype=float) + np.asarray(Q_right, dtype=float)
+        return _drop_scalar_coords(Q_right) - _drop_scalar_coords(Q_left)
+    return np.asarray(Q_right, dtype=float) - np.asarray(Q_left, dtype=float)
 
 
 def prudhomme_limit(P0, alpha: float = 1.0):
@@ -297,6 +305,7 @@ def summary_table(ds, *, static_wheel_load=None, vehicle: str = "passenger",
     """Indices of a result Dataset as {key: {value, units, description, limit, source, ...}}.
 
     Uses ``wheel_rail_force_z`` / ``wheel_rail_force_y`` (dims ``time, wheelset, side``, N;
+    Q positive towards each rail's field side, see the module notes;
     other dims are included in the maxima) and ``carbody_acceleration_z`` / ``_y`` (dims
     ``time`` or ``time, position``, m/s^2); absent variables are skipped. Values are SI.
 
@@ -342,7 +351,7 @@ def summary_table(ds, *, static_wheel_load=None, vehicle: str = "passenger",
             UNLOADING_RATE_LIMIT, SOURCES["unloading"]) | {"basis": basis}
     if fy is not None and fy.sizes["side"] == 2:
         h = wheelset_lateral_force(fy.isel(side=0), fy.isel(side=1))
-        entry = _max_entry(abs(h), "N", "max |wheelset lateral force| H = Q_left + Q_right")
+        entry = _max_entry(abs(h), "N", "max |wheelset lateral force| H = Q_right - Q_left")
         if p0_wheel is not None and p0_wheel.sizes["side"] == 2:
             h_lim = PRUDHOMME_CONSTANT_N + p0_wheel.sum("side") / 3.0
             worst = _max_entry(abs(h) / h_lim, "1", "")

@@ -100,19 +100,60 @@ def test_cyclic_window_agrees_with_full_line(vehicle, tables, track_params):
     assert np.all(np.abs(a.max(axis=0) / b.max(axis=0) - 1) < 0.01)
 
 
+def _random_group_fields(sim, rng, n_samples):
+    """Every per-sample (pad, rail) key drawn independently, around the track set's values."""
+    from vtcd.track.operator import GROUP_KEYS
+
+    n = sim.n_line_pads
+    return {key: float(np.mean(sim.line_resolver.pad(key)))
+            * (1 + 0.2 * rng.uniform(-1, 1, (n_samples, n, 2))) for key in GROUP_KEYS}
+
+
 def test_compiled_kernel_matches_numpy_reference(vehicle, tables, track_params):
+    """Every per-sample key varying, every recorded variable compared."""
     irr = irregular(200.0)
     rng = np.random.default_rng(2)
-    out, kz = {}, None
+    out, fields = {}, None
     for backend in ("numba", "numpy"):
         sim = Simulation(vehicle, track_params, tables, irr,
-                         RunSettings(length=8.0, run_in=4.0, backend=backend))
-        if kz is None:
-            kz = 4e7 * (1 + 0.2 * rng.standard_normal((3, sim.n_line_pads)))
-        out[backend] = sim.run({"pad.stiffness_z": kz})
-    for var in ("wheel_rail_force_z", "wheel_rail_force_y", "rail_displacement_z"):
-        a, b = out["numba"][var].values, out["numpy"][var].values
-        assert np.allclose(a, b, rtol=1e-5, atol=1e-5 * np.abs(b).max())
+                         RunSettings(length=8.0, run_in=4.0, backend=backend, probes=(6.0,)))
+        if fields is None:
+            fields = _random_group_fields(sim, rng, 2)
+        out[backend] = sim.run(fields)
+    a, b = out["numba"], out["numpy"]
+    assert set(a.data_vars) == set(b.data_vars)
+    for var in a.data_vars:
+        x, y = np.asarray(a[var].values, float), np.asarray(b[var].values, float)
+        scale = np.nanmax(np.abs(y)) if np.any(np.isfinite(y)) else 1.0
+        np.testing.assert_allclose(x, y, rtol=1e-5, atol=1e-5 * scale, err_msg=var)
+
+
+def test_compiled_forces_match_the_reference_at_any_state(vehicle, tables, track_params):
+    """One force evaluation at a random state (track and vehicle displaced and moving, every
+    per-sample key varying): all generalised forces and every contact output agree."""
+    from vtcd.coupled.kernels import CompiledStepper
+    from vtcd.coupled.variables import OUT
+
+    sim = Simulation(vehicle, track_params, tables, irregular(200.0),
+                     RunSettings(length=8.0, run_in=4.0))
+    rng = np.random.default_rng(5)
+    S = 3
+    fields = _random_group_fields(sim, rng, S)
+    lg = sim.line_groups(fields, S)
+    sim.system.partition({})
+    gw = sim.window_groups(lg, 2)
+    X = sim.static_state(gw, sim.x_start, 0.0)
+    X = X + 2e-5 * rng.standard_normal(X.shape)
+    V = 1e-2 * rng.standard_normal(X.shape)
+    ref_A, ref_out = sim.system.accelerations(X, V, gw, sim.x_start, 0.0)
+    F, got_out = CompiledStepper(sim).forces(X, V, gw, sim.x_start, 0.0)
+    got_A = F * sim.system.m_inv[:, None]
+    np.testing.assert_allclose(got_A, ref_A, rtol=1e-8, atol=1e-8 * np.abs(ref_A).max())
+    assert got_out.shape == ref_out.shape == (4, 2, len(OUT), S)
+    for i, name in enumerate(OUT):
+        scale = np.abs(ref_out[:, :, i]).max() + 1e-30
+        np.testing.assert_allclose(got_out[:, :, i], ref_out[:, :, i], rtol=1e-8,
+                                   atol=1e-10 * scale, err_msg=name)
 
 
 def test_sample_in_a_batch_equals_the_sample_alone(vehicle, tables, track_params):

@@ -127,11 +127,13 @@ def test_unloading_rates():
 
 
 def test_wheelset_lateral_force_and_prudhomme():
-    np.testing.assert_allclose(I.wheelset_lateral_force([1.0, 2.0], [3.0, -5.0]), [4.0, -3.0])
+    # rail forces towards each field side: both rails pushed outwards by 1 and 3 kN give a net
+    # 2 kN to the right; an inward 5 kN on the right rail and 2 kN outward on the left, 7 kN left
+    np.testing.assert_allclose(I.wheelset_lateral_force([1.0, 2.0], [3.0, -5.0]), [2.0, -7.0])
     fy = xr.DataArray([[1.0, 3.0], [2.0, -5.0]], dims=("time", "side"),
                       coords={"side": ["left", "right"]})
     h = I.wheelset_lateral_force(fy.sel(side="left"), fy.sel(side="right"))
-    np.testing.assert_allclose(h, [4.0, -3.0])
+    np.testing.assert_allclose(h, [2.0, -7.0])
     # P0 = 170 kN static axle load: 10 + 170/3 = 66.67 kN
     assert I.prudhomme_limit(170e3) == pytest.approx(10e3 + 170e3 / 3)
     assert I.prudhomme_limit(170e3, alpha=0.85) == pytest.approx(0.85 * 66_666.667, rel=1e-6)
@@ -151,7 +153,7 @@ def _result_dataset():
     fz[k, 1, 0] = 40e3  # wheelset 1, left: unloaded to half
     fz[k, 1, 1] = 120e3
     fy[k, 1, 0] = 20e3  # Q/P = 0.5 there
-    fy[k, 1, 1] = 10e3  # H = 30 kN
+    fy[k, 1, 1] = 10e3  # both rails pushed outwards: H = 10 - 20 = -10 kN
     acc_z = np.stack([_sine(0.3, 2.0, 10.0), _sine(0.1, 2.0, 10.0)], axis=1)
     acc_y = _sine(0.2, 10.0, 10.0)
     coords = {"time": t, "wheelset": [0, 1], "side": ["left", "right"],
@@ -176,9 +178,9 @@ def test_summary_table_on_synthetic_dataset():
     ur = s["max_unloading_rate"]
     assert ur["value"] == pytest.approx(0.5) and "attribute" in ur["basis"]
     h = s["max_wheelset_lateral_force"]
-    assert h["value"] == pytest.approx(30e3)
+    assert h["value"] == pytest.approx(10e3)
     assert h["limit"] == pytest.approx(10e3 + 160e3 / 3)
-    assert h["utilisation"] == pytest.approx(30e3 / (10e3 + 160e3 / 3))
+    assert h["utilisation"] == pytest.approx(10e3 / (10e3 + 160e3 / 3))
     assert s["lift_off_samples"]["value"] == 0
     front = 0.896 * (30.0**3 * 0.325 * 4 / 2) ** 0.1
     assert s["sperling_vertical[position=front]"]["value"] == pytest.approx(front, rel=1e-9)

@@ -35,6 +35,9 @@ from vtcd.errors import VtcdError
 FIELDS = ("ROLL", "VERT", "ANGLE", "RADIUS", "YC", "GH", "A1", "B1", "C11", "C22", "C23", "C33",
           "COS", "SIN")
 F = {name: i for i, name in enumerate(FIELDS)}
+# named columns for the compiled kernel (numba freezes module-level integers as constants)
+(T_ROLL, T_VERT, T_ANGLE, T_RADIUS, T_YC, T_GH, T_A1, T_B1, T_C11, T_C22, T_C23, T_C33, T_COS,
+ T_SIN) = range(len(FIELDS))
 
 
 @dataclass(frozen=True)

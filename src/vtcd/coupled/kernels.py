@@ -10,11 +10,12 @@ import math
 import numba
 import numpy as np
 
-from vtcd.contact.wheelrail import F as TF
-from vtcd.coupled.system import OUT
+from vtcd.contact.wheelrail import (T_A1, T_ANGLE, T_B1, T_C11, T_C22, T_C23, T_C33, T_COS,
+                                    T_GH, T_RADIUS, T_ROLL, T_SIN, T_VERT, T_YC)
+from vtcd.coupled.variables import (O_ANGLE, O_D, O_DZ, O_ETA, O_FT, O_FX, O_MZ, O_N, O_P, O_Q,
+                                    O_SPIN, O_XI, O_YR, O_ZR, OUT)
 from vtcd.track.operator import GROUP_KEYS
 
-_NF = len(TF)
 # Gathered indices are cast to unsigned: numba then skips the negative-index wraparound test
 # on every access (measured: CSR products 1.7x faster).
 U = numba.uint64
@@ -148,10 +149,10 @@ def _forces(X, V, F, x_car, x_w0, n_t,
                     vyr += Nh[m] * V[dy[m], s]
                 d = X[iy, s] - (yr + yi)
                 _table(t_d0, t_dd, t_data, side, d, row)
-                ang, rad, yc = row[2], row[3], row[4]
-                dzv = (X[iz, s] + X[iroll, s] * yc + row[1] - row[0] * yc - zr - zi)
-                ca, sa = row[12], row[13]
-                ratio = dzv * ca / row[5]
+                ang, rad, yc = row[T_ANGLE], row[T_RADIUS], row[T_YC]
+                dzv = (X[iz, s] + X[iroll, s] * yc + row[T_VERT] - row[T_ROLL] * yc - zr - zi)
+                ca, sa = row[T_COS], row[T_SIN]
+                ratio = dzv * ca / row[T_GH]
                 # N = ratio^1.5 and N^(1/3) = ratio^0.5: one square root for both
                 cb = math.sqrt(ratio) if ratio > 0.0 else 0.0
                 Nf = ratio * cb
@@ -168,10 +169,10 @@ def _forces(X, V, F, x_car, x_w0, n_t,
                 ft = 0.0
                 mn = 0.0
                 if Nf > 0.0:
-                    c = math.sqrt(row[6] * row[7]) * cb
-                    fx = -shear * c * c * row[8] * xi
-                    ft = -shear * c * c * (row[9] * eta + c * row[10] * spin)
-                    mn = -shear * c**3 * (-row[10] * eta + c * row[11] * spin)
+                    c = math.sqrt(row[T_A1] * row[T_B1]) * cb
+                    fx = -shear * c * c * row[T_C11] * xi
+                    ft = -shear * c * c * (row[T_C22] * eta + c * row[T_C23] * spin)
+                    mn = -shear * c**3 * (-row[T_C23] * eta + c * row[T_C33] * spin)
                     fres = math.hypot(fx, ft)
                     lim = mu * Nf
                     if fres > 0.0:
@@ -191,20 +192,20 @@ def _forces(X, V, F, x_car, x_w0, n_t,
                 F[iroll, s] += yc * f_z - rad * f_y
                 F[iyaw, s] += mn * nz - yc * fx
                 F[ipitch, s] += rad * fx
-                out[w, side, 0, s] = -f_z
-                out[w, side, 1, s] = -sgn * f_y
-                out[w, side, 2, s] = Nf
-                out[w, side, 3, s] = fx
-                out[w, side, 4, s] = ft
-                out[w, side, 5, s] = dzv
-                out[w, side, 6, s] = ang
-                out[w, side, 7, s] = zr
-                out[w, side, 8, s] = yr
-                out[w, side, 9, s] = d
-                out[w, side, 10, s] = xi
-                out[w, side, 11, s] = eta
-                out[w, side, 12, s] = spin
-                out[w, side, 13, s] = mn
+                out[w, side, O_P, s] = -f_z
+                out[w, side, O_Q, s] = -sgn * f_y
+                out[w, side, O_N, s] = Nf
+                out[w, side, O_FX, s] = fx
+                out[w, side, O_FT, s] = ft
+                out[w, side, O_DZ, s] = dzv
+                out[w, side, O_ANGLE, s] = ang
+                out[w, side, O_ZR, s] = zr
+                out[w, side, O_YR, s] = yr
+                out[w, side, O_D, s] = d
+                out[w, side, O_XI, s] = xi
+                out[w, side, O_ETA, s] = eta
+                out[w, side, O_SPIN, s] = spin
+                out[w, side, O_MZ, s] = mn
 
 
 @numba.njit(cache=True, fastmath=True)

@@ -1,4 +1,5 @@
-"""Recording a run and turning it into a self-describing xarray Dataset (DESIGN.md section 7).
+"""Recording a run and turning it into a self-describing xarray Dataset (the variables, units
+and sign conventions: ``vtcd.coupled.variables``).
 
 The caller chooses what is kept: responses under the wheels every ``record_every`` steps and
 rail/slab responses at fixed probe positions along the line; never every DOF at every step.
@@ -10,16 +11,26 @@ import numpy as np
 import xarray as xr
 
 from vtcd import __version__
-from vtcd.coupled.system import O
+from vtcd.coupled.variables import O, PROBES, VARIABLES, Variable
 from vtcd.errors import ModelError
+from vtcd.indices import derailment_coefficient, wheel_unloading_rate, wheelset_lateral_force
 from vtcd.track.layout import SIDES
 
 RUN_OK, RUN_DIVERGED = 0, 1
 
 
-def _var(dims, data, units, long_name):
-    return (dims, np.asarray(data, dtype=np.float32 if np.ndim(data) > 2 else float),
-            {"units": units, "long_name": long_name})
+def _var(variable: Variable, lead: tuple[str, ...], data):
+    """(dims, values, attrs) of a recorded variable: time series as float32, the rest float
+    (run_status as int32)."""
+    if variable.name == "run_status":
+        values = np.asarray(data, dtype=np.int32)
+    else:
+        values = np.asarray(data, dtype=np.float32 if np.ndim(data) > 2 else float)
+    return (lead + variable.dims, values, variable.attrs())
+
+
+def _plain_var(dims, data, units, long_name):
+    return (dims, np.asarray(data, dtype=float), {"units": units, "long_name": long_name})
 
 
 class Recorder:
@@ -144,73 +155,43 @@ class Recorder:
         def per_sample(a):
             return np.moveaxis(a, -1, 0)  # (S, time, ...)
 
-        wheels = ("sample", "time", "wheelset", "side")
         P, Q = per_sample(st["P"]), per_sample(st["Q"])
-        static = P.mean(axis=1, keepdims=True) if t.size else np.full(P.shape[:1] + (1,)
-                                                                     + P.shape[2:], np.nan)
-        data = {
-            "wheel_rail_force_z": _var(wheels, P, "N", "wheel-rail vertical force (compression)"),
-            "wheel_rail_force_y": _var(wheels, Q, "N",
-                                       "wheel-rail lateral force on the rail, towards the field side"),
-            "normal_force": _var(wheels, per_sample(st["N"]), "N", "wheel-rail normal force"),
-            "creep_force_x": _var(wheels, per_sample(st["FX"]), "N",
-                                  "longitudinal creep force on the wheel"),
-            "rail_displacement_z": _var(wheels, per_sample(st["ZR"]), "m",
-                                        "rail vertical displacement under the wheel (down)"),
-            "rail_displacement_y": _var(wheels, per_sample(st["YR"]), "m",
-                                        "rail lateral displacement under the wheel (right)"),
-            "rail_acceleration_z": _var(wheels, per_sample(st["AZR"]), "m/s^2",
-                                        "rail vertical acceleration under the wheel"),
-            "rail_acceleration_y": _var(wheels, per_sample(st["AYR"]), "m/s^2",
-                                        "rail lateral acceleration under the wheel"),
-            "derailment_coefficient": _var(wheels, np.where(P > 0, Q / np.where(P > 0, P, 1), np.nan),
-                                           "1", "derailment coefficient Q/P"),
-            "wheel_unloading_rate": _var(wheels, (static - P) / static, "1",
-                                         "wheel unloading rate (P_static - P) / P_static"),
-            "wheelset_lateral_force": _var(("sample", "time", "wheelset"),
-                                           per_sample(_track_frame_lateral(st["Q"])), "N",
-                                           "wheelset (track-shifting) lateral force, right positive"),
-            "wheelset_displacement_y": _var(("sample", "time", "wheelset"), per_sample(st["YW"]),
-                                            "m", "wheelset lateral displacement"),
-            "carbody_acceleration_z": _var(("sample", "time", "position"), per_sample(st["ACZ"]),
-                                           "m/s^2", "car-body vertical acceleration"),
-            "carbody_acceleration_y": _var(("sample", "time", "position"), per_sample(st["ACY"]),
-                                           "m/s^2", "car-body lateral acceleration"),
-            "vehicle_position": _var(("sample", "time"), per_sample(st["x"]), "m",
-                                     "car-body centre position along the line"),
-            "run_status": (("sample",), self.status,
-                           {"long_name": "run status (0 ok, 1 diverged)", "units": "1"}),
-            "diverged_time": _var(("sample",), self.diverged_at, "s",
-                                  "time of the first non-finite response (NaN: finite run)"),
-            "diverged_position": _var(("sample",), self.diverged_x, "m",
-                                      "car-body centre position (x = 0 where recording starts) "
-                                      "at the first non-finite response (NaN: finite run)"),
-            "static_wheel_load": _var(("sample", "wheelset", "side"), static[:, 0], "N",
-                                      "mean wheel load over the record"),
+        mean_load = P.mean(axis=1, keepdims=True) if t.size else np.full(
+            P.shape[:1] + (1,) + P.shape[2:], np.nan)
+        series = {
+            "wheel_rail_force_z": P, "wheel_rail_force_y": Q,
+            "normal_force": per_sample(st["N"]), "creep_force_x": per_sample(st["FX"]),
+            "rail_displacement_z": per_sample(st["ZR"]),
+            "rail_displacement_y": per_sample(st["YR"]),
+            "rail_acceleration_z": per_sample(st["AZR"]),
+            "rail_acceleration_y": per_sample(st["AYR"]),
+            "derailment_coefficient": derailment_coefficient(Q, P, absolute=False),
+            "wheel_unloading_rate": wheel_unloading_rate(P, mean_load, invalid="nan"),
+            "wheelset_lateral_force": wheelset_lateral_force(Q[..., 0], Q[..., 1]),
+            "wheelset_displacement_y": per_sample(st["YW"]),
+            "carbody_acceleration_z": per_sample(st["ACZ"]),
+            "carbody_acceleration_y": per_sample(st["ACY"]),
+            "vehicle_position": per_sample(st["x"]),
         }
         if self.probes.size:
-            probe_dims = ("sample", "time", "probe", "side")
-            names = {"rz": ("rail_displacement_z", "m", "rail vertical displacement"),
-                     "ry": ("rail_displacement_y", "m", "rail lateral displacement"),
-                     "raz": ("rail_acceleration_z", "m/s^2", "rail vertical acceleration"),
-                     "ray": ("rail_acceleration_y", "m/s^2", "rail lateral acceleration"),
-                     "sz": ("slab_displacement_z", "m", "slab vertical displacement at the seat"),
-                     "saz": ("slab_acceleration_z", "m/s^2", "slab vertical acceleration"),
-                     "pf": ("pad_force_z", "N", "rail pad vertical force")}
-            for key, (name, unit, long) in names.items():
-                data["probe_" + name] = _var(probe_dims, per_sample(st["probe_" + key]), unit,
-                                             long + " at the probe")
+            series.update({v.name: per_sample(st["probe_" + key]) for key, v in PROBES.items()})
+        data = {name: _var(VARIABLES[name], ("sample", "time"), values)
+                for name, values in series.items()}
+        per_run = {"run_status": self.status, "diverged_time": self.diverged_at,
+                   "diverged_position": self.diverged_x, "static_wheel_load": mean_load[:, 0]}
+        for name, values in per_run.items():
+            data[name] = _var(VARIABLES[name], ("sample",), values)
         n_pads = sim.n_line_pads
         for key, var in (("pad.stiffness_z", "pad_stiffness_z"), ("pad.stiffness_y",
                                                                   "pad_stiffness_y"),
                          ("cam.stiffness_z", "cam_stiffness_z")):
             vals = self.line_groups[key].T.reshape(self.S, n_pads, 2)
             if np.allclose(vals[:, :, 0], vals[:, :, 1]):
-                data[var] = _var(("sample", "pad"), vals[:, :, 0], sim.params.spec(key).unit,
-                                 f"{key} used, per pad")
+                data[var] = _plain_var(("sample", "pad"), vals[:, :, 0],
+                                       sim.params.spec(key).unit, f"{key} used, per pad")
             else:
-                data[var] = _var(("sample", "pad", "side"), vals, sim.params.spec(key).unit,
-                                 f"{key} used, per pad and rail")
+                data[var] = _plain_var(("sample", "pad", "side"), vals,
+                                       sim.params.spec(key).unit, f"{key} used, per pad and rail")
         coords = {
             "time": ("time", t, {"units": "s", "long_name": "time"}),
             "wheelset": ("wheelset", np.arange(1, 5)),
@@ -262,9 +243,3 @@ def raise_if_diverged(ds, where: str = "") -> None:
     if msg is not None:
         kept = f"; the partial result is in {where}, marked run_status = 1" if where else ""
         raise RunDiverged(msg + kept)
-
-
-def _track_frame_lateral(Q):
-    """Wheelset lateral force H = sum of the rail lateral forces in the track frame (y right):
-    the left rail's field side is -y, the right rail's +y."""
-    return -Q[:, :, 0] + Q[:, :, 1]

@@ -18,12 +18,10 @@ import scipy.sparse as sp
 
 from vtcd.contact.wheelrail import F as TF
 from vtcd.contact.wheelrail import WheelRailTables
+from vtcd.coupled.variables import FIELD_SIDE, O, OUT
 from vtcd.track.operator import GROUP_KEYS, TrackOperator
 from vtcd.vehicle.model import Vehicle
 
-# contact outputs per wheel, in this order (see contact_forces)
-OUT = ("P", "Q", "N", "FX", "FT", "DZ", "ANGLE", "ZR", "YR", "D", "XI", "ETA", "SPIN", "MZ")
-O = {name: i for i, name in enumerate(OUT)}
 
 
 @dataclass
@@ -159,7 +157,7 @@ class CoupledSystem:
                 ca, sa = row[TF["COS"]], row[TF["SIN"]]
                 dn = np.maximum(dz * ca, 0.0)
                 Nf = (dn / row[TF["GH"]]) ** 1.5
-                sgn = -1.0 if side == 0 else 1.0  # left contact at y < 0
+                sgn = FIELD_SIDE[side]  # left contact at y < 0
                 # Kalker's contact frame (creep module notes): normal n from rail into wheel,
                 # lateral axis t = n x e_x, so that (e_x, t, n) is right-handed
                 ny, nz = -sgn * sa, -ca
