@@ -32,7 +32,7 @@ DEFAULT_CONFIG: dict[str, Any] = {
                 "shear_modulus": 8.0e10, "poisson_ratio": 0.28},
 }
 KNOWN = {
-    "line": {"length", "window", "window_slabs", "run_in"},
+    "line": {"length", "window", "window_slabs", "run_in", "rail_elements_per_bay"},
     "run": {"speed", "dt", "integrator", "seed", "backend", "psi", "phi"},
     "record": {"every", "probes"},
     "contact": {"wheel", "rail", "friction", "shear_modulus", "poisson_ratio"},
@@ -137,6 +137,7 @@ def build(cfg: dict):
                            length=float(line["length"]), run_in=float(line.get("run_in", 30.0)),
                            window=str(line.get("window", "cyclic")),
                            window_slabs=int(line.get("window_slabs", 8)),
+                           rail_elements_per_bay=int(line.get("rail_elements_per_bay", 2)),
                            record_every=int(rec.get("every", 10)), probes=probes,
                            backend=str(run.get("backend", "numba")),
                            zhai=Zhai(float(run.get("psi", 0.5)), float(run.get("phi", 0.5))))

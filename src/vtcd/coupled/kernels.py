@@ -12,6 +12,7 @@ import numpy as np
 
 from vtcd.contact.wheelrail import (T_A1, T_ANGLE, T_B1, T_C11, T_C22, T_C23, T_C33, T_COS,
                                     T_GH, T_RADIUS, T_ROLL, T_SIN, T_VERT, T_YC)
+from vtcd.coupled.system import HERTZ_SERIES_ITERATIONS
 from vtcd.coupled.variables import (O_ANGLE, O_D, O_DZ, O_ETA, O_FT, O_FX, O_MZ, O_N, O_P, O_Q,
                                     O_SPIN, O_XI, O_YR, O_ZR, OUT)
 from vtcd.track.operator import GROUP_KEYS
@@ -51,6 +52,35 @@ def _irr(x0, dx, arr, side, x):
     return val, slope
 
 
+@numba.njit(cache=True)
+def _beam_shape(s, h, phi, N):
+    """Exact static deflection shape of an interdependent Timoshenko element (phi = 0:
+    Hermite), as ``vtcd.track.elements.beam_shape``."""
+    d = 1.0 + phi
+    N[0] = (2 * s**3 - 3 * s**2 - phi * s + d) / d
+    N[1] = h * (s**3 - (2 + phi / 2) * s**2 + (1 + phi / 2) * s) / d
+    N[2] = (-2 * s**3 + 3 * s**2 + phi * s) / d
+    N[3] = h * (s**3 - (1 - phi / 2) * s**2 - phi / 2 * s) / d
+
+
+@numba.njit(cache=True)
+def _clamped_compliance(s, h, ei, phi):
+    """``vtcd.track.elements.clamped_point_compliance``: the deflection per unit force under
+    a point load at s of the element clamped at its nodes."""
+    q = s * (1 - s)
+    return q * h**3 * (phi**2 + phi * (1 + q) + 4 * q**2) / (12 * ei * (1 + phi))
+
+
+@numba.njit(cache=True)
+def _hertz_in_series(approach, gh, c):
+    """N^(1/3) for the root N of GH N^(2/3) + c N = approach, as ``system.hertz_in_series``."""
+    t = math.sqrt(approach / gh) if approach > 0.0 else 0.0
+    for _ in range(HERTZ_SERIES_ITERATIONS):
+        if t > 0.0:
+            t -= (gh * t * t + c * t**3 - approach) / (2 * gh * t + 3 * c * t * t)
+    return t
+
+
 @numba.njit(cache=True, fastmath=True)
 def _csr_sub(ptr, idx, val, X, F, n_rows):
     """F[:n_rows] -= A @ X for a CSR matrix A, every sample column at once."""
@@ -88,7 +118,7 @@ def _forces(X, V, F, x_car, x_w0, n_t,
             k_ptr, k_idx, k_val, c_ptr, c_idx, c_val,
             g_rows, g_cols, g_vals, g_gid, g_key, g_isc, scales,
             v_rows, v_cols, KV, CV, f_ext, ws_dofs, ws_x,
-            rail_x0, rail_h, rail_dofs,
+            rail_x0, rail_h, rail_dofs, rail_phi, rail_ei,
             t_d0, t_dd, t_data, i_x0, i_dx, i_z, i_y,
             speed, r0, shear, mu, out):
     n, S = X.shape
@@ -114,7 +144,8 @@ def _forces(X, V, F, x_car, x_w0, n_t,
             F[a, s] -= kab * X[b, s] + cab * V[b, s]
     # wheel-rail contact
     row = np.empty(t_data.shape[1])
-    Nh = np.empty(4)
+    Nz = np.empty(4)
+    Ny = np.empty(4)
     dz = np.empty(4, np.int64)
     dy = np.empty(4, np.int64)
     n_nodes = rail_dofs.shape[1]
@@ -123,10 +154,6 @@ def _forces(X, V, F, x_car, x_w0, n_t,
         e = int(math.floor((xw - rail_x0) / rail_h))
         e = min(max(e, 0), n_nodes - 2)
         sl = (xw - rail_x0 - e * rail_h) / rail_h
-        Nh[0] = 1 - 3 * sl**2 + 2 * sl**3
-        Nh[1] = rail_h * (sl - 2 * sl**2 + sl**3)
-        Nh[2] = 3 * sl**2 - 2 * sl**3
-        Nh[3] = rail_h * (sl**3 - sl**2)
         iy, iz, iroll, iyaw, ipitch = (ws_dofs[w, 0], ws_dofs[w, 1], ws_dofs[w, 2],
                                        ws_dofs[w, 3], ws_dofs[w, 4])
         for side in range(2):
@@ -137,25 +164,29 @@ def _forces(X, V, F, x_car, x_w0, n_t,
             zi, dzi = _irr(i_x0, i_dx, i_z, side, x_w0 + xw)
             yi, dyi = _irr(i_x0, i_dx, i_y, side, x_w0 + xw)
             sgn = -1.0 if side == 0 else 1.0
+            _beam_shape(sl, rail_h, rail_phi[side, e, 0], Nz)
+            _beam_shape(sl, rail_h, rail_phi[side, e, 1], Ny)
+            comp = _clamped_compliance(sl, rail_h, rail_ei[side, e, 0], rail_phi[side, e, 0])
             for s in range(S):
                 zr = 0.0
                 yr = 0.0
                 vzr = 0.0
                 vyr = 0.0
                 for m in range(4):
-                    zr += Nh[m] * X[dz[m], s]
-                    yr += Nh[m] * X[dy[m], s]
-                    vzr += Nh[m] * V[dz[m], s]
-                    vyr += Nh[m] * V[dy[m], s]
+                    zr += Nz[m] * X[dz[m], s]
+                    yr += Ny[m] * X[dy[m], s]
+                    vzr += Nz[m] * V[dz[m], s]
+                    vyr += Ny[m] * V[dy[m], s]
                 d = X[iy, s] - (yr + yi)
                 _table(t_d0, t_dd, t_data, side, d, row)
                 ang, rad, yc = row[T_ANGLE], row[T_RADIUS], row[T_YC]
                 dzv = (X[iz, s] + X[iroll, s] * yc + row[T_VERT] - row[T_ROLL] * yc - zr - zi)
                 ca, sa = row[T_COS], row[T_SIN]
-                ratio = dzv * ca / row[T_GH]
-                # N = ratio^1.5 and N^(1/3) = ratio^0.5: one square root for both
-                cb = math.sqrt(ratio) if ratio > 0.0 else 0.0
-                Nf = ratio * cb
+                # Hertz in series with the rail's deflection inside its element
+                cb = _hertz_in_series(dzv * ca, row[T_GH], comp * ca * ca)  # N^(1/3)
+                Nf = cb * cb * cb
+                dzv -= comp * ca * Nf
+                zr += comp * ca * Nf
                 ny, nz = -sgn * sa, -ca
                 ty, tz = nz, -ny  # Kalker's lateral axis n x e_x (see system.contact_forces)
                 vpitch, vyaw, vroll = V[ipitch, s], V[iyaw, s], V[iroll, s]
@@ -185,8 +216,8 @@ def _forces(X, V, F, x_car, x_w0, n_t,
                 f_y = Nf * ny + ft * ty
                 f_z = Nf * nz + ft * tz
                 for m in range(4):
-                    F[dz[m], s] -= Nh[m] * f_z
-                    F[dy[m], s] -= Nh[m] * f_y
+                    F[dz[m], s] -= Nz[m] * f_z
+                    F[dy[m], s] -= Ny[m] * f_y
                 F[iy, s] += f_y
                 F[iz, s] += f_z
                 F[iroll, s] += yc * f_z - rad * f_y
@@ -240,21 +271,21 @@ def _scale_rows(F, minv, A):
 
 
 @numba.njit(cache=True)
-def rail_under_wheels(X, F, x_car, ws_x, rail_x0, rail_h, rail_dofs, minv, res):
-    """Rail vertical/lateral acceleration F / m under each wheel: res (4, 2, 2, S)."""
+def rail_under_wheels(X, F, x_car, ws_x, rail_x0, rail_h, rail_dofs, rail_phi, minv, res):
+    """Rail vertical/lateral acceleration F / m under each wheel (nodal interpolation with the
+    element's shape functions): res (4, 2, 2, S)."""
     n_nodes = rail_dofs.shape[1]
     S = X.shape[1]
+    Nh = np.empty(4)
     for w in range(4):
         xw = x_car + ws_x[w]
         e = int(math.floor((xw - rail_x0) / rail_h))
         e = min(max(e, 0), n_nodes - 2)
         sl = (xw - rail_x0 - e * rail_h) / rail_h
-        N0 = 1 - 3 * sl**2 + 2 * sl**3
-        N1 = rail_h * (sl - 2 * sl**2 + sl**3)
-        N2 = 3 * sl**2 - 2 * sl**3
-        N3 = rail_h * (sl**3 - sl**2)
         for side in range(2):
             for d in range(2):
+                _beam_shape(sl, rail_h, rail_phi[side, e, d], Nh)
+                N0, N1, N2, N3 = Nh[0], Nh[1], Nh[2], Nh[3]
                 c0, c1 = 2 * d, 2 * d + 1
                 j0, j1 = rail_dofs[side, e, c0], rail_dofs[side, e, c1]
                 j2, j3 = rail_dofs[side, e + 1, c0], rail_dofs[side, e + 1, c1]
@@ -269,6 +300,7 @@ def _advance(k, first, X, V, A, Ap, minv, coef, coef0, x_car, x_w0, n_t,
              k_ptr, k_idx, k_val, c_ptr, c_idx, c_val,
              g_rows, g_cols, g_vals, g_gid, g_key, g_isc, scales,
              v_rows, v_cols, KV, CV, f_ext, ws_dofs, ws_x, rail_x0, rail_h, rail_dofs,
+             rail_phi, rail_ei,
              t_d0, t_dd, t_data, i_x0, i_dx, i_z, i_y, speed, r0, shear, mu, dt, out,
              n0, every, rec_dofs, out_buf, acc_buf, dof_buf):
     """k Zhai steps. After local step i the state is recorded when n0 + i is a non-negative
@@ -284,12 +316,13 @@ def _advance(k, first, X, V, A, Ap, minv, coef, coef0, x_car, x_w0, n_t,
         _forces(X, V, A, x_car, x_w0, n_t, k_ptr, k_idx, k_val, c_ptr, c_idx, c_val,
                 g_rows, g_cols, g_vals, g_gid, g_key, g_isc, scales, v_rows, v_cols, KV, CV,
                 f_ext, ws_dofs,
-                ws_x, rail_x0, rail_h, rail_dofs, t_d0, t_dd, t_data, i_x0, i_dx, i_z, i_y,
-                speed, r0, shear, mu, out)
+                ws_x, rail_x0, rail_h, rail_dofs, rail_phi, rail_ei, t_d0, t_dd, t_data,
+                i_x0, i_dx, i_z, i_y, speed, r0, shear, mu, out)
         m = n0 + step + 1
         if m >= 0 and m % every == 0 and r < out_buf.shape[0]:
             out_buf[r] = out
-            rail_under_wheels(X, A, x_car, ws_x, rail_x0, rail_h, rail_dofs, minv, acc_buf[r])
+            rail_under_wheels(X, A, x_car, ws_x, rail_x0, rail_h, rail_dofs, rail_phi, minv,
+                              acc_buf[r])
             for q in range(rec_dofs.size):
                 d = U(rec_dofs[q])
                 for s in range(S):
@@ -335,7 +368,9 @@ class CompiledStepper:
             KV=np.ascontiguousarray(sysm.KV[vr, vc]), CV=np.ascontiguousarray(sysm.CV[vr, vc]),
             f_ext=sysm.f_ext.copy(), ws_dofs=sysm.ws_dofs.astype(np.int64),
             ws_x=sysm.ws_x.astype(float), rail_x0=sysm.track.rail_x0, rail_h=sysm.track.rail_h,
-            rail_dofs=sysm.track.rail_dofs.astype(np.int64), t_d0=tb.d0, t_dd=tb.dd,
+            rail_dofs=sysm.track.rail_dofs.astype(np.int64),
+            rail_phi=np.ascontiguousarray(sysm.track.rail_phi, dtype=float),
+            rail_ei=np.ascontiguousarray(sysm.track.rail_ei, dtype=float), t_d0=tb.d0, t_dd=tb.dd,
             t_data=np.ascontiguousarray(tb.data), i_x0=irr.x0, i_dx=irr.dx,
             i_z=np.ascontiguousarray(irr.z, dtype=float),
             i_y=np.ascontiguousarray(irr.y, dtype=float), speed=sysm.speed, r0=sysm.r0,
@@ -363,9 +398,10 @@ class CompiledStepper:
             k, first, X, V, A, Ap, self.sysm.m_inv, self.coef, self.coef0,
             x_car, x_w0, self.sysm.n_t, *self.k, *self.c, *self.g, self._scales,
             c["v_rows"], c["v_cols"], c["KV"], c["CV"], c["f_ext"], c["ws_dofs"], c["ws_x"],
-            c["rail_x0"], c["rail_h"], c["rail_dofs"], c["t_d0"], c["t_dd"], c["t_data"],
-            c["i_x0"], c["i_dx"], c["i_z"], c["i_y"], c["speed"], c["r0"], c["shear"], c["mu"],
-            self.sim.settings.dt, self.out, n0, every, self.rec_dofs, *bufs)
+            c["rail_x0"], c["rail_h"], c["rail_dofs"], c["rail_phi"], c["rail_ei"], c["t_d0"],
+            c["t_dd"], c["t_data"], c["i_x0"], c["i_dx"], c["i_z"], c["i_y"], c["speed"],
+            c["r0"], c["shear"], c["mu"], self.sim.settings.dt, self.out, n0, every,
+            self.rec_dofs, *bufs)
         return X, V, A, Ap, self.out, r
 
     def forces(self, X, V, gw, x_car, x_w0):
@@ -379,8 +415,9 @@ class CompiledStepper:
         _forces(np.ascontiguousarray(X), np.ascontiguousarray(V), F, x_car, x_w0,
                 self.sysm.n_t, *self.k, *self.c, *self.g, self._scales, c["v_rows"], c["v_cols"],
                 c["KV"], c["CV"], c["f_ext"], c["ws_dofs"], c["ws_x"], c["rail_x0"], c["rail_h"],
-                c["rail_dofs"], c["t_d0"], c["t_dd"], c["t_data"], c["i_x0"], c["i_dx"], c["i_z"],
-                c["i_y"], c["speed"], c["r0"], c["shear"], c["mu"], out)
+                c["rail_dofs"], c["rail_phi"], c["rail_ei"], c["t_d0"], c["t_dd"], c["t_data"],
+                c["i_x0"], c["i_dx"], c["i_z"], c["i_y"], c["speed"], c["r0"], c["shear"],
+                c["mu"], out)
         return F, out
 
     def _set_groups(self, gw, S):

@@ -99,13 +99,13 @@ class Recorder:
         for i, xp in enumerate(self.probes - x_w0):
             if not (op.rail_x0 <= xp <= lay.rail_x[-1]):
                 continue  # this probe is outside the window at this record
-            Nw, dz, dy = sysm.rail_interp(xp)
+            Nz, Ny, _, dz, dy = sysm.rail_interp(xp)
             pad = int(np.argmin(np.abs(lay.pad_x - xp)))
             for side in (0, 1):
-                vals["rz"][i, side] = Nw @ X[dz[side]]
-                vals["ry"][i, side] = Nw @ X[dy[side]]
-                vals["raz"][i, side] = Nw @ A[dz[side]]
-                vals["ray"][i, side] = Nw @ A[dy[side]]
+                vals["rz"][i, side] = Nz[side] @ X[dz[side]]
+                vals["ry"][i, side] = Ny[side] @ X[dy[side]]
+                vals["raz"][i, side] = Nz[side] @ A[dz[side]]
+                vals["ray"][i, side] = Ny[side] @ A[dy[side]]
                 seat = lay.pad_seat_dof(side, 0)[pad]
                 rail = lay.rail_dof(lay.pad_rail_node[pad], side, "w")
                 vals["sz"][i, side] = X[seat]

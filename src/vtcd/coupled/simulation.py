@@ -24,7 +24,7 @@ from vtcd.errors import ModelError
 from vtcd.coupled.integrators import Zhai, check_dt, stable_dt
 from vtcd.params import ParameterSet
 from vtcd.coupled.system import O, OUT, CoupledSystem, Irregularity
-from vtcd.track import SlabTrack, TrackLayout
+from vtcd.track import SlabTrack, TrackLayout, TrackMesh
 from vtcd.track.fields import FieldResolver
 from vtcd.track.operator import GROUP_KEYS, TrackOperator
 from vtcd.vehicle.model import Vehicle
@@ -38,6 +38,7 @@ class RunSettings:
     run_in: float = 30.0              # m run before recording starts
     window: str = "cyclic"            # "cyclic" or "full"
     window_slabs: int = 8             # 52 m; see benchmarks/window_convergence.py
+    rail_elements_per_bay: int = 2    # rail beam elements per pad spacing (track mesh)
     record_every: int = 10            # keep every n-th step
     probes: tuple[float, ...] = ()    # line positions (m) for rail / slab responses
     backend: str = "numba"            # "numba" (compiled) or "numpy" (reference)
@@ -53,6 +54,10 @@ class RunSettings:
             raise ModelError(f"window = {self.window!r}; use 'cyclic' or 'full'")
         if not 4 <= self.window_slabs <= 60:
             raise ModelError(f"window_slabs = {self.window_slabs}; use 4 to 60 slabs")
+        if not (isinstance(self.rail_elements_per_bay, int)
+                and 1 <= self.rail_elements_per_bay <= 16):
+            raise ModelError(f"rail_elements_per_bay = {self.rail_elements_per_bay!r}; give an "
+                             "integer from 1 to 16")
         if not (isinstance(self.record_every, int) and self.record_every >= 1):
             raise ModelError(f"record_every = {self.record_every!r}; give a positive integer")
         if self.backend not in ("numba", "numpy"):
@@ -78,7 +83,8 @@ class Simulation:
         self.x_start = start_position(s.window_slabs, pitch)  # car centre at t = 0
         self.travel = s.run_in + s.length
         self.n_line_slabs = s.window_slabs + int(np.ceil(self.travel / pitch)) + 1
-        self.line_layout = TrackLayout(track_params, self.n_line_slabs)
+        mesh = TrackMesh(rail_elements_per_bay=s.rail_elements_per_bay)
+        self.line_layout = TrackLayout(track_params, self.n_line_slabs, mesh)
         # functions of position are given in the user's line coordinates: x = 0 where the
         # recording starts
         self.x_origin = self.x_start + s.run_in
@@ -88,7 +94,7 @@ class Simulation:
             n_window = s.window_slabs
         else:
             n_window = self.n_line_slabs
-        self.track = SlabTrack(track_params, n_window, x_origin=self.x_origin)
+        self.track = SlabTrack(track_params, n_window, mesh, x_origin=self.x_origin)
         self.op = TrackOperator(self.track)
         irr = irregularity if irregularity is not None else Irregularity.none(
             self.n_line_slabs * pitch)
@@ -215,7 +221,7 @@ class Simulation:
         sysm = self.system
         rows, cols, vals = [], [], []
         for w in range(4):
-            N, dz_dofs, _ = sysm.rail_interp(x_car + sysm.ws_x[w])
+            Nz, _, comp, dz_dofs, _ = sysm.rail_interp(x_car + sysm.ws_x[w])
             iz, iroll = sysm.ws_dofs[w][1], sysm.ws_dofs[w][2]
             for side in (0, 1):
                 o = out[w, side, :, 0]
@@ -224,10 +230,11 @@ class Simulation:
                 dn = max(o[O["DZ"]] * np.cos(ang), 0.0)
                 gh = row[TF["GH"]]
                 k = 1.5 * np.sqrt(dn) / gh**1.5 if dn > 0 else 1e6
+                k = 1.0 / (1.0 / k + comp[side] * np.cos(ang) ** 2)  # in series with the rail
                 k *= np.cos(ang) ** 2
                 yc = row[TF["YC"]]
                 dofs = np.r_[iz, iroll, dz_dofs[side]]
-                g = np.r_[1.0, yc, -N]
+                g = np.r_[1.0, yc, -Nz[side]]
                 rows.append(np.repeat(dofs, dofs.size))
                 cols.append(np.tile(dofs, dofs.size))
                 vals.append(k * np.outer(g, g).ravel())
@@ -419,7 +426,7 @@ class Simulation:
             if bufs is not None and m >= 0 and m % every == 0 and r < bufs[0].shape[0]:
                 bufs[0][r] = out
                 rail_under_wheels(X, A, x_car, sysm.ws_x, sysm.track.rail_x0, sysm.track.rail_h,
-                                  rail_dofs, np.ones(sysm.n), bufs[1][r])
+                                  rail_dofs, sysm.track.rail_phi, np.ones(sysm.n), bufs[1][r])
                 bufs[2][r, 0] = X[dofs]
                 bufs[2][r, 1] = A[dofs]
                 r += 1

@@ -19,6 +19,7 @@ import scipy.sparse as sp
 from vtcd.contact.wheelrail import F as TF
 from vtcd.contact.wheelrail import WheelRailTables
 from vtcd.coupled.variables import FIELD_SIDE, O, OUT
+from vtcd.track import elements as el
 from vtcd.track.operator import GROUP_KEYS, TrackOperator
 from vtcd.vehicle.model import Vehicle
 
@@ -112,21 +113,26 @@ class CoupledSystem:
 
     # ------------------------------------------------------------------ contact
     def rail_interp(self, x):
-        """Element, Hermite weights (4,) and DOFs (2 sides, 4 slots, 2 dirs) of the rail at x
-        (window coordinates, scalar)."""
+        """The rail element under x (window coordinates, scalar), per side: the exact static
+        shape functions of its vertical and lateral deflection Nz, Ny (2, 4), the vertical
+        deflection per unit force of a load at x with the element clamped at its nodes g (2,),
+        and the DOFs of (w, w_x) and (v, v_x) at its two nodes (2, 4)."""
         op = self.track
         e = int((x - op.rail_x0) // op.rail_h)
         e = min(max(e, 0), op.rail_dofs.shape[1] - 2)
         s = (x - op.rail_x0 - e * op.rail_h) / op.rail_h
         h = op.rail_h
-        N = np.array([1 - 3 * s**2 + 2 * s**3, h * (s - 2 * s**2 + s**3),
-                      3 * s**2 - 2 * s**3, h * (s**3 - s**2)])
+        phi, ei = op.rail_phi[:, e], op.rail_ei[:, e]  # (2 sides, 2 directions)
+        Nz = np.stack([el.beam_shape(s, h, phi[side, 0]) for side in (0, 1)])
+        Ny = np.stack([el.beam_shape(s, h, phi[side, 1]) for side in (0, 1)])
+        g = np.array([el.clamped_point_compliance(s, h, ei[side, 0], phi[side, 0])
+                      for side in (0, 1)])
         d = op.rail_dofs
         dz = np.stack([[d[si, e, 0], d[si, e, 1], d[si, e + 1, 0], d[si, e + 1, 1]]
                        for si in (0, 1)])
         dy = np.stack([[d[si, e, 2], d[si, e, 3], d[si, e + 1, 2], d[si, e + 1, 3]]
                        for si in (0, 1)])
-        return N, dz, dy
+        return Nz, Ny, g, dz, dy
 
     def contact_forces(self, X, V, x_car: float, x_window0: float):
         """Contact forces for a batch. Returns (F (n, S) generalised forces on all DOFs,
@@ -139,24 +145,27 @@ class CoupledSystem:
         v0, r0 = self.speed, self.r0
         for w in range(4):
             xw = x_car + self.ws_x[w]
-            N, dz_dofs, dy_dofs = self.rail_interp(xw)
+            Nz, Ny, g, dz_dofs, dy_dofs = self.rail_interp(xw)
             zi, yi, dzi, dyi = self.irr.at(x_window0 + xw)
             iy, iz, iroll, iyaw, ipitch = self.ws_dofs[w]
             yw, zw, rw = X[iy], X[iz], X[iroll]
             vy, vz, vroll, vyaw, vpitch = V[iy], V[iz], V[iroll], V[iyaw], V[ipitch]
             psi = X[iyaw]
             for side in (0, 1):
-                zr = N @ X[dz_dofs[side]]
-                yr = N @ X[dy_dofs[side]]
-                vzr = N @ V[dz_dofs[side]]
-                vyr = N @ V[dy_dofs[side]]
+                zr = Nz[side] @ X[dz_dofs[side]]  # the rail's nodal interpolation
+                yr = Ny[side] @ X[dy_dofs[side]]
+                vzr = Nz[side] @ V[dz_dofs[side]]
+                vyr = Ny[side] @ V[dy_dofs[side]]
                 d = yw - (yr + yi[side])
                 row = tb.at(side, d)
                 ang, rad, yc = row[TF["ANGLE"]], row[TF["RADIUS"]], row[TF["YC"]]
                 dz = zw + rw * yc + row[TF["VERT"]] - row[TF["ROLL"]] * yc - zr - zi[side]
                 ca, sa = row[TF["COS"]], row[TF["SIN"]]
-                dn = np.maximum(dz * ca, 0.0)
-                Nf = (dn / row[TF["GH"]]) ** 1.5
+                # Hertz spring in series with the rail's deflection inside its element under
+                # the normal force's vertical part (static, clamped at the element's nodes)
+                Nf = hertz_in_series(np.maximum(dz * ca, 0.0), row[TF["GH"]], g[side] * ca * ca)
+                dz = dz - g[side] * ca * Nf
+                zr = zr + g[side] * ca * Nf
                 sgn = FIELD_SIDE[side]  # left contact at y < 0
                 # Kalker's contact frame (creep module notes): normal n from rail into wheel,
                 # lateral axis t = n x e_x, so that (e_x, t, n) is right-handed
@@ -178,8 +187,8 @@ class CoupledSystem:
                 f_y = Nf * ny + ft * ty
                 f_z = Nf * nz + ft * tz
                 # rail receives the opposite force at the contact point
-                Fout[dz_dofs[side]] -= N[:, None] * f_z[None]
-                Fout[dy_dofs[side]] -= N[:, None] * f_y[None]
+                Fout[dz_dofs[side]] -= Nz[side][:, None] * f_z[None]
+                Fout[dy_dofs[side]] -= Ny[side][:, None] * f_y[None]
                 # generalised forces on the wheelset (vehicle.contact_forces convention)
                 Fout[iy] += f_y
                 Fout[iz] += f_z
@@ -211,6 +220,22 @@ class CoupledSystem:
         fc, out = self.contact_forces(X, V, x_car, x_window0)
         f += fc + self.f_ext[:, None]
         return f * self.m_inv[:, None], out
+
+
+HERTZ_SERIES_ITERATIONS = 6
+
+
+def hertz_in_series(approach, gh, compliance):
+    """Normal force N of a Hertz contact (approach = GH N^(2/3)) in series with a linear
+    compliance c: the root of GH N^(2/3) + c N = approach (>= 0), by Newton's method on
+    t = N^(1/3), started at the Hertz-only root (the function is convex in t, so the iterates
+    fall monotonically onto the root; six steps reach double precision)."""
+    t = np.sqrt(np.maximum(approach, 0.0) / gh)
+    for _ in range(HERTZ_SERIES_ITERATIONS):
+        f = gh * t * t + compliance * t**3 - approach
+        t = t - np.where(t > 0, f / np.where(t > 0, 2 * gh * t + 3 * compliance * t * t, 1.0),
+                         0.0)
+    return t**3
 
 
 def shen_hedrick_elkins_scale(fx, fy, mz, normal, mu):

@@ -87,7 +87,11 @@ def static_response(track: SlabTrack, loads: Sequence[WheelLoad]) -> xr.Dataset:
     rail_y = _rail_field(track, u, "v")
     plate_all = u[plate_w]
     ld0 = loads[0]
-    under = float((track.rail_probe(ld0.x, ld0.side, "z") @ u)[0])
+    # the nodal interpolation plus the load's own deflection inside its element (other loads
+    # on the same element are not expected: wheels are metres apart)
+    at_load = sum(ld.fz for ld in loads if (ld.x, ld.side) == (ld0.x, ld0.side))
+    under = float((track.rail_probe(ld0.x, ld0.side, "z") @ u)[0]) + \
+        at_load * track.rail_point_compliance(ld0.x, ld0.side, "z")
     ds = xr.Dataset(
         {
             "rail_displacement_z": _da(rail_z, ("side", "x_rail"), "m",

@@ -111,10 +111,17 @@ class SlabTrack:
         # rotary inertia belongs to Timoshenko theory; the Euler-Bernoulli beam has none
         rot = rho if timo else np.zeros_like(rho)
         K, M, ml = [], [], np.zeros(self.n_dof)
+        # per side, element and direction (vertical, lateral): the shear parameter and the
+        # bending stiffness EI, for the deflection between nodes under a wheel
+        self.rail_phi = np.zeros((2, lay.n_rail_elements, 2))
+        self.rail_ei = np.zeros((2, lay.n_rail_elements, 2))
         for side in (0, 1):
             sl = (slice(None), side)
-            for (w, t), I, kap in ((("w", "w_x"), Iy, ky), (("v", "v_x"), Iz, kz)):
+            for k, ((w, t), I, kap) in enumerate(((("w", "w_x"), Iy, ky),
+                                                  (("v", "v_x"), Iz, kz))):
                 phi = el.beam_shear_parameter(E[sl], I[sl], G[sl], A[sl], kap[sl], L[sl], timo)
+                self.rail_phi[side, :, k] = phi
+                self.rail_ei[side, :, k] = E[sl] * I[sl]
                 dofs = np.stack([lay.rail_dof(nodes, side, w), lay.rail_dof(nodes, side, t),
                                  lay.rail_dof(nodes + 1, side, w),
                                  lay.rail_dof(nodes + 1, side, t)], 1)
@@ -242,16 +249,27 @@ class SlabTrack:
     # ------------------------------------------------------------------ probes
     def rail_probe(self, x: float, side: int, direction: str = "z") -> sp.csr_matrix:
         """Sparse row (1 x n_dof) reading the rail displacement at x; its transpose spreads a
-        unit force at x onto the rail DOFs (element shape functions)."""
+        unit force at x onto the rail DOFs (the element's exact static shape functions, which
+        are also its fixed-end reactions to a point load)."""
         lay = self.layout
         e, s = lay.locate_rail(x)
         w, t = ("w", "w_x") if direction == "z" else ("v", "v_x")
         if direction not in ("z", "y"):
             raise ValueError(f"direction {direction!r}; use 'z' (vertical) or 'y' (lateral)")
-        N = el.hermite(s, lay.rail_element_length)
+        N = el.beam_shape(s, lay.rail_element_length, self.rail_phi[side, e, "zy".index(direction)])
         dofs = [lay.rail_dof(e, side, w), lay.rail_dof(e, side, t),
                 lay.rail_dof(e + 1, side, w), lay.rail_dof(e + 1, side, t)]
         return sp.csr_matrix((N, (np.zeros(4, int), dofs)), shape=(1, self.n_dof))
+
+    def rail_point_compliance(self, x: float, side: int, direction: str = "z") -> float:
+        """Deflection per unit force (m/N) at a point load x on its rail element clamped at its
+        nodes: added to ``rail_probe`` it gives the exact static deflection under the load."""
+        lay = self.layout
+        e, s = lay.locate_rail(x)
+        k = "zy".index(direction)
+        return float(el.clamped_point_compliance(s, lay.rail_element_length,
+                                                 self.rail_ei[side, e, k],
+                                                 self.rail_phi[side, e, k]))
 
     def summary(self) -> dict:
         lay = self.layout

@@ -84,6 +84,35 @@ def bar_consistent_mass(rhoI0, L):
     return c * np.array([[2.0, 1.0], [1.0, 2.0]])
 
 
+def beam_shape(s, L, phi):
+    """Deflection shape functions of the interdependent Timoshenko element at s in [0, 1]
+    (columns w1, w1_x, w2, w2_x as in ``beam_stiffness``): the exact static deflection of an
+    unloaded element under its end displacements (Friedman & Kosmatka 1993, eq. 17a);
+    phi = 0 gives the cubic Hermite functions."""
+    s, L, p = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (s, L, phi)))
+    d = 1.0 + p
+    return np.stack([(2 * s**3 - 3 * s**2 - p * s + d) / d,
+                     L * (s**3 - (2 + p / 2) * s**2 + (1 + p / 2) * s) / d,
+                     (-2 * s**3 + 3 * s**2 + p * s) / d,
+                     L * (s**3 - (1 - p / 2) * s**2 - p / 2 * s) / d], -1)
+
+
+def clamped_point_compliance(s, L, EI, phi):
+    """Deflection per unit force (m/N) under a point load at s in [0, 1] of a beam of length L
+    clamped at both ends, at the load itself; phi = 12 EI / (kappa G A L^2):
+
+        g = s (1 - s) L^3 [phi^2 + phi (1 + s - s^2) + 4 s^2 (1 - s)^2] / (12 EI (1 + phi)),
+
+    obtained by condensing two exact (interdependent) Timoshenko elements of lengths s L and
+    (1 - s) L onto their common node. Limits: s^3 (1 - s)^3 L^3 / (3 EI) for the Euler beam
+    (phi = 0; Roark's Formulas for Stress and Strain, Table 8.1 case 1d) and
+    s (1 - s) L / (kappa G A) for a pure shear beam. Added to the nodal interpolation this is
+    the exact static deflection at a load anywhere in an element."""
+    s, L, EI, p = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (s, L, EI, phi)))
+    q = s * (1 - s)
+    return q * L**3 * (p**2 + p * (1 + q) + 4 * q**2) / (12 * EI * (1 + p))
+
+
 def hermite(s, L):
     """Cubic Hermite shape functions at s in [0, 1] for an interval of length L:
     columns (value at 0, slope at 0, value at 1, slope at 1)."""

@@ -88,6 +88,10 @@ class TrackOperator:
         self.rail_h = float(lay.rail_element_length)
         self.rail_dofs = np.stack([np.stack([lay.rail_dof(nodes, s, c) for c in RAIL_DOF], 1)
                                    for s in (0, 1)])  # (2, n_nodes, 5)
+        # (2 sides, n_elements, 2 directions: vertical, lateral) for the exact deflection
+        # between nodes (elements.beam_shape, elements.clamped_point_compliance)
+        self.rail_phi = np.ascontiguousarray(track.rail_phi)
+        self.rail_ei = np.ascontiguousarray(track.rail_ei)
 
     def group_values(self) -> dict[str, np.ndarray]:
         """Per-group values (n_groups,) of every group key, from the track's parameters."""

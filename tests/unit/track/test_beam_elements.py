@@ -1,6 +1,7 @@
 """Rail beam elements against closed forms: Euler-Bernoulli and Timoshenko."""
 
 import numpy as np
+import pytest
 import scipy.linalg as sla
 
 from vtcd.track import elements as el
@@ -75,3 +76,47 @@ def test_timoshenko_element_matrices_symmetric_and_reduce_to_euler():
     euler = E * I / h**3 * np.array([[12, 6 * h, -12, 6 * h], [6 * h, 4 * h * h, -6 * h, 2 * h * h],
                                      [-12, -6 * h, 12, -6 * h], [6 * h, 2 * h * h, -6 * h, 4 * h * h]])
     assert np.allclose(k0, euler)
+
+
+# --- the rail between nodes under a point load ---------------------------------------------
+
+def _clamped_pair(s, L, phi_of):
+    """Two exact elements of lengths s L and (1 - s) L sharing a node, outer nodes free DOFs:
+    the 6 x 6 stiffness (w1, t1, w_mid, t_mid, w2, t2)."""
+    a, b = s * L, (1 - s) * L
+    K = np.zeros((6, 6))
+    K[:4, :4] += el.beam_stiffness(E, I, a, phi_of(a))
+    K[2:, 2:] += el.beam_stiffness(E, I, b, phi_of(b))
+    return K
+
+
+def _phi_of(timoshenko):
+    return lambda h: el.beam_shear_parameter(E, I, G, A, kappa, h, timoshenko)
+
+
+def test_point_compliance_closed_forms():
+    """Euler: s^3 (1-s)^3 L^3 / (3 EI) (Roark, Table 8.1 case 1d); shear beam: s (1-s) L /
+    (kappa G A); and the Timoshenko element pair condensed onto the load point."""
+    L = 0.65
+    for s in (0.1, 0.37, 0.5, 0.8):
+        euler = el.clamped_point_compliance(s, L, E * I, 0.0)
+        assert euler == pytest.approx(s**3 * (1 - s) ** 3 * L**3 / (3 * E * I), rel=1e-12)
+        stiff_bending = el.clamped_point_compliance(s, L, 1e6 * E * I, 12e6 * E * I /
+                                                    (kappa * G * A * L**2))
+        assert stiff_bending == pytest.approx(s * (1 - s) * L / (kappa * G * A), rel=1e-5)
+        for timo in (False, True):
+            K = _clamped_pair(s, L, _phi_of(timo))
+            g = np.linalg.inv(K[2:4, 2:4])[0, 0]
+            phi = float(_phi_of(timo)(L))
+            assert el.clamped_point_compliance(s, L, E * I, phi) == pytest.approx(g, rel=1e-10)
+
+
+def test_shape_functions_are_the_exact_static_deflection_between_nodes():
+    L = 0.65
+    for timo in (False, True):
+        for s in (0.2, 0.5, 0.9):
+            K = _clamped_pair(s, L, _phi_of(timo))
+            inner, outer = [2, 3], [0, 1, 4, 5]
+            shape = -np.linalg.solve(K[np.ix_(inner, inner)], K[np.ix_(inner, outer)])[0]
+            phi = float(_phi_of(timo)(L))
+            np.testing.assert_allclose(el.beam_shape(s, L, phi), shape, rtol=1e-10, atol=1e-14)

@@ -1,0 +1,66 @@
+"""The wheel on the rail between nodes: the coupled model's static equilibrium does not depend
+on where the wheels sit in the rail elements, nor on the rail mesh, for either beam theory.
+
+The interdependent Timoshenko (and the Hermite Euler) element is exact in statics at its
+nodes, so a mesh with a node under a wheel gives the exact rail deflection there; a coarser
+mesh with the wheel inside an element must give the same number through the element's exact
+shape functions plus its clamped point compliance in series with the Hertz spring.
+"""
+
+import numpy as np
+import pytest
+
+from vtcd.contact.wheelrail import ContactMaterial, build_tables
+from vtcd.coupled.simulation import RunSettings, Simulation
+from vtcd.coupled.variables import O
+
+
+def _static(vehicle, tables, params, per_bay, x_car):
+    sim = Simulation(vehicle, params, tables, None,
+                     RunSettings(length=5.0, run_in=1.0, rail_elements_per_bay=per_bay))
+    groups = sim.window_groups(sim.line_groups(None, 1), 0)
+    X = sim.static_state(groups, x_car, 0.0)
+    _, out = sim.system.contact_forces(X, np.zeros_like(X), x_car, 0.0)
+    return sim, out[:, :, :, 0]
+
+
+def _mid_bay_car_position(vehicle, tables, params):
+    """A car position near the window's middle with wheelset 1 at mid-bay: a rail node with 2
+    elements per bay, the middle of an element with 1, a quarter-point node with 4."""
+    sim = Simulation(vehicle, params, tables, None, RunSettings(length=5.0, run_in=1.0))
+    lay, ws_x = sim.track.layout, sim.system.ws_x[0]
+    pad = int(np.argmin(np.abs(lay.pad_x - (sim.x_start + ws_x))))
+    return float(lay.pad_x[pad] + lay.spacing / 2 - ws_x)
+
+
+@pytest.mark.parametrize("beam", ["timoshenko", "euler"])
+@pytest.mark.parametrize("friction, rtol", [(1e-6, 1e-7), (0.3, 5e-5)])
+def test_static_wheel_on_rail_is_mesh_independent(vehicle, track_params, beam, friction, rtol):
+    """Exact (to the Newton tolerance) for the normal force; with friction, the small vertical
+    and lateral components of the creep forces (the spin creep on the inclined contact, about
+    3e-4 of the load) act on the element's nodes without the interior compliance."""
+    tables = build_tables(material=ContactMaterial(friction=friction))
+    params = track_params.with_values({"rail.beam": beam})
+    x_car = _mid_bay_car_position(vehicle, tables, params)
+    results = {n: _static(vehicle, tables, params, n, x_car)[1] for n in (1, 2, 4)}
+    ref = results[2]
+    for n in (1, 4):
+        np.testing.assert_allclose(results[n][:, :, O["ZR"]], ref[:, :, O["ZR"]], rtol=rtol,
+                                   err_msg=f"rail under the wheels, {n} element(s) per bay")
+        np.testing.assert_allclose(results[n][:, :, O["N"]], ref[:, :, O["N"]], rtol=rtol)
+
+
+def test_contact_stiffness_does_not_ripple_along_an_element(vehicle, tables, track_params):
+    """The static rail deflection under a wheel moved across one bay at 1 element per bay
+    equals the 4-per-bay mesh's everywhere (without the interior compliance the coarse mesh
+    would be stiffer mid-element, by several per cent with the Timoshenko rail)."""
+    coarse, fine = [], []
+    sim = Simulation(vehicle, track_params, tables, None, RunSettings(length=5.0, run_in=1.0))
+    x0 = _mid_bay_car_position(vehicle, tables, track_params) - sim.track.layout.spacing / 2
+    for frac in np.linspace(0.0, 1.0, 9):
+        x_car = x0 + frac * sim.track.layout.spacing
+        coarse.append(_static(vehicle, tables, track_params, 1, x_car)[1][0, 0, O["ZR"]])
+        fine.append(_static(vehicle, tables, track_params, 4, x_car)[1][0, 0, O["ZR"]])
+    np.testing.assert_allclose(coarse, fine, rtol=5e-5)
+    # what remains is the discrete support: softer at mid-bay than over a pad
+    assert coarse[4] > coarse[0] and coarse[4] > coarse[-1]
