@@ -64,3 +64,31 @@ def test_contact_stiffness_does_not_ripple_along_an_element(vehicle, tables, tra
     np.testing.assert_allclose(coarse, fine, rtol=5e-5)
     # what remains is the discrete support: softer at mid-bay than over a pad
     assert coarse[4] > coarse[0] and coarse[4] > coarse[-1]
+
+
+@pytest.mark.slow
+def test_wheel_rail_force_converges_with_the_rail_mesh(vehicle, tables, track_params):
+    """300 km/h on smooth track (Timoshenko rail, 2, 4 and 8 elements per bay) and on TB/T 3352
+    track (2 and 8): the pad-passing line and the peak force agree within 3 % and 1 %, and the
+    element-passing line of the 2-per-bay mesh (at twice pad passing) is within 15 % of the
+    8-per-bay mesh's, where the 2nd pad-passing harmonic is all there is (without the interior
+    compliance it was four times larger)."""
+    from vtcd.coupled.mesh_study import run_mesh
+    from vtcd.irregularity import synthesize
+
+    speed, length, run_in = 300 / 3.6, 30.0, 15.0
+    smooth = {n: run_mesh(vehicle, tables, track_params, None, n, length, run_in, speed)
+              for n in (2, 4, 8)}
+    ref = smooth[8]
+    for n in (2, 4):
+        assert smooth[n].lines[1] == pytest.approx(ref.lines[1], rel=0.03)
+        assert smooth[n].peak == pytest.approx(ref.peak, rel=0.01)
+    assert smooth[2].lines[2] == pytest.approx(ref.lines[2], rel=0.15)
+    irr = synthesize("tbt3352", length=length + run_in + 120.0, dx=0.1, seed=3)
+    from vtcd.coupled.system import Irregularity
+
+    rough = Irregularity(irr.x0, irr.dx, *irr.rails())
+    r2, r8 = (run_mesh(vehicle, tables, track_params, rough, n, length, run_in, speed)
+              for n in (2, 8))
+    assert r2.std == pytest.approx(r8.std, rel=0.01)
+    assert r2.peak == pytest.approx(r8.peak, rel=0.01)
