@@ -123,10 +123,10 @@ def _kernel_creep(out, s, side, normal):
 def test_every_creep_term_matches_the_frame_free_slip_integral(model, backend):
     sim = model
     X, V = _states(sim)
-    groups = sim.window_groups(sim.line_groups(None, X.shape[1]), 0)
+    stations = sim.window_stations(sim.line_stations(None, X.shape[1]), 0)
     x_car = sim.x_start
     if backend == "numba":
-        _, out = CompiledStepper(sim).forces(X, V, groups, x_car, 0.0)
+        _, out = CompiledStepper(sim).forces(X, V, stations, x_car, 0.0)
     else:
         _, out = sim.system.contact_forces(X, V, x_car, 0.0)
     for s, label in enumerate(CASES):

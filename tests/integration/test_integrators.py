@@ -46,7 +46,7 @@ def test_energy_of_undamped_linear_track(track_params):
                                        "cam.damping_z": 0.0, "cam.damping_y": 0.0})
     track = SlabTrack(params, 2)
     op = TrackOperator(track)
-    K = op.stiffness(op.group_values())
+    K = op.stiffness(op.station_values())
     m = op.m_lumped
     f = np.zeros(track.n_dof)
     f[track.layout.rail_dof(np.arange(5, 15), 0, "w")] = 1e4

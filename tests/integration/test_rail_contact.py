@@ -18,8 +18,8 @@ from vtcd.coupled.variables import O
 def _static(vehicle, tables, params, per_bay, x_car):
     sim = Simulation(vehicle, params, tables, None,
                      RunSettings(length=5.0, run_in=1.0, rail_elements_per_bay=per_bay))
-    groups = sim.window_groups(sim.line_groups(None, 1), 0)
-    X = sim.static_state(groups, x_car, 0.0)
+    stations = sim.window_stations(sim.line_stations(None, 1), 0)
+    X = sim.static_state(stations, x_car, 0.0)
     _, out = sim.system.contact_forces(X, np.zeros_like(X), x_car, 0.0)
     return sim, out[:, :, :, 0]
 

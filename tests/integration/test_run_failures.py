@@ -22,7 +22,7 @@ def _unstable(monkeypatch):
 
 def test_highest_frequency_is_the_same_in_every_call(track_params):
     op = TrackOperator(SlabTrack(track_params, 4))
-    K = op.stiffness(op.group_values())
+    K = op.stiffness(op.station_values())
     w = [highest_frequency(K, op.m_lumped) for _ in range(4)]
     assert len(set(w)) == 1
     # and it is the largest eigenvalue: dense check
@@ -45,9 +45,9 @@ def test_stiff_pads_beyond_the_first_window_set_the_limit(vehicle, tables, track
     soft = np.full((1, n), 4e7)
     stiff_end = soft.copy()
     stiff_end[0, -40:] = 5e10  # far along the line, past the first window
-    lg_soft = sim.line_groups({"pad.stiffness_z": soft}, 1)
-    lg_stiff = sim.line_groups({"pad.stiffness_z": stiff_end}, 1)
-    first_only = sim.window_groups(lg_stiff, 0)
+    lg_soft = sim.line_stations({"pad.stiffness_z": soft}, 1)
+    lg_stiff = sim.line_stations({"pad.stiffness_z": stiff_end}, 1)
+    first_only = sim.window_stations(lg_stiff, 0)
     assert np.all(first_only["pad.stiffness_z"] == 4e7)  # the first window sees soft pads
     limit_soft, _ = sim.stability_limit(lg_soft)
     limit_stiff, at = sim.stability_limit(lg_stiff)
@@ -64,13 +64,13 @@ def test_window_firsts_are_the_windows_the_run_steps_through(vehicle, tables, tr
     sim = Simulation(vehicle, track_params, tables, None,
                      RunSettings(length=20.0, run_in=5.0, record_every=50))
     seen = []
-    original = sim.window_groups
+    original = sim.window_stations
 
-    def spy(line_groups, first_slab):
+    def spy(line_stations, first_slab):
         seen.append(first_slab)
-        return original(line_groups, first_slab)
+        return original(line_stations, first_slab)
 
-    sim.window_groups = spy
+    sim.window_stations = spy
     sim.run()
     stepped = sorted(set(seen))
     assert stepped == list(sim.window_firsts())

@@ -54,8 +54,8 @@ def test_slowly_moving_load_reproduces_static_deflection(track_params):
     the rail deflection under the load equals the static deflection at the same position."""
     track = SlabTrack(track_params, 3)
     op = TrackOperator(track)
-    K = op.stiffness(op.group_values())
-    C = op.damping(op.group_values())
+    K = op.stiffness(op.station_values())
+    C = op.damping(op.station_values())
     m = op.m_lumped
     x0, speed, P, dt = track.layout.pad_x[12], 2.0, 7e4, 5e-5
 
@@ -100,13 +100,13 @@ def test_cyclic_window_agrees_with_full_line(vehicle, tables, track_params):
     assert np.all(np.abs(a.max(axis=0) / b.max(axis=0) - 1) < 0.01)
 
 
-def _random_group_fields(sim, rng, n_samples):
+def _random_station_fields(sim, rng, n_samples):
     """Every per-sample (pad, rail) key drawn independently, around the track set's values."""
-    from vtcd.track.operator import GROUP_KEYS
+    from vtcd.track.operator import STATION_KEYS
 
     n = sim.n_line_pads
     return {key: float(np.mean(sim.line_resolver.pad(key)))
-            * (1 + 0.2 * rng.uniform(-1, 1, (n_samples, n, 2))) for key in GROUP_KEYS}
+            * (1 + 0.2 * rng.uniform(-1, 1, (n_samples, n, 2))) for key in STATION_KEYS}
 
 
 def test_compiled_kernel_matches_numpy_reference(vehicle, tables, track_params):
@@ -118,7 +118,7 @@ def test_compiled_kernel_matches_numpy_reference(vehicle, tables, track_params):
         sim = Simulation(vehicle, track_params, tables, irr,
                          RunSettings(length=8.0, run_in=4.0, backend=backend, probes=(6.0,)))
         if fields is None:
-            fields = _random_group_fields(sim, rng, 2)
+            fields = _random_station_fields(sim, rng, 2)
         out[backend] = sim.run(fields)
     a, b = out["numba"], out["numpy"]
     assert set(a.data_vars) == set(b.data_vars)
@@ -138,10 +138,10 @@ def test_compiled_forces_match_the_reference_at_any_state(vehicle, tables, track
                      RunSettings(length=8.0, run_in=4.0))
     rng = np.random.default_rng(5)
     S = 3
-    fields = _random_group_fields(sim, rng, S)
-    lg = sim.line_groups(fields, S)
+    fields = _random_station_fields(sim, rng, S)
+    lg = sim.line_stations(fields, S)
     sim.system.partition({})
-    gw = sim.window_groups(lg, 2)
+    gw = sim.window_stations(lg, 2)
     X = sim.static_state(gw, sim.x_start, 0.0)
     X = X + 2e-5 * rng.standard_normal(X.shape)
     V = 1e-2 * rng.standard_normal(X.shape)
@@ -187,7 +187,7 @@ def test_zhai_and_newmark_agree_on_a_moving_load(track_params):
 
     track = SlabTrack(track_params, 3)
     op = TrackOperator(track)
-    g = op.group_values()
+    g = op.station_values()
     K, C, m = op.stiffness(g), op.damping(g), op.m_lumped
     x0, speed, P, dt = track.layout.pad_x[8], 83.0, 7e4, 5e-5
 

@@ -15,7 +15,7 @@ from vtcd.contact.wheelrail import (T_A1, T_ANGLE, T_B1, T_C11, T_C22, T_C23, T_
 from vtcd.coupled.system import HERTZ_SERIES_ITERATIONS
 from vtcd.coupled.variables import (O_ANGLE, O_D, O_DZ, O_ETA, O_FT, O_FX, O_MZ, O_N, O_P, O_Q,
                                     O_SPIN, O_XI, O_YR, O_ZR, OUT)
-from vtcd.track.operator import GROUP_KEYS
+from vtcd.track.operator import STATION_KEYS
 
 # Gathered indices are cast to unsigned: numba then skips the negative-index wraparound test
 # on every access (measured: CSR products 1.7x faster).
@@ -126,7 +126,7 @@ def _forces(X, V, F, x_car, x_w0, n_t,
     # track: fixed sparse parts (shared by all samples)
     _csr_sub(k_ptr, k_idx, k_val, X, F, n_t)
     _csr_sub(c_ptr, c_idx, c_val, V, F, n_t)
-    # track: per-sample groups (pads, CA mortar)
+    # track: per-sample stations (pads, CA mortar)
     for q in range(g_rows.size):
         i, j, g, key = U(g_rows[q]), U(g_cols[q]), U(g_gid[q]), U(g_key[q])
         v = g_vals[q]
@@ -347,7 +347,7 @@ class CompiledStepper:
         self.keys = list(sysm.varying)
         parts = []
         for ki, key in enumerate(self.keys):
-            struct, kind = GROUP_KEYS[key]
+            struct, kind = STATION_KEYS[key]
             g = sysm.track.structures[struct]
             parts.append((g.rows, g.cols, g.vals, g.gid, np.full(g.rows.size, ki),
                           np.full(g.rows.size, kind == "C")))
@@ -390,7 +390,7 @@ class CompiledStepper:
         S = X.shape[1]
         if self.out is None or self.out.shape[-1] != S:
             self.out = np.zeros((4, 2, _NO, S))
-        self._set_groups(gw, S)
+        self._set_stations(gw, S)
         if bufs is None:
             bufs = self._no_bufs(S)
         c = self.const
@@ -408,7 +408,7 @@ class CompiledStepper:
         """All generalised forces (n, S) at one state (gravity, track, suspension, contact) and
         the contact outputs, from the compiled force sweep."""
         S = X.shape[1]
-        self._set_groups(gw, S)
+        self._set_stations(gw, S)
         F = np.repeat(self.const["f_ext"][:, None], S, axis=1)
         out = np.zeros((4, 2, _NO, S))
         c = self.const
@@ -420,10 +420,10 @@ class CompiledStepper:
                 c["mu"], out)
         return F, out
 
-    def _set_groups(self, gw, S):
-        if self._gw is not gw:  # the per-group values change only at a window shift
-            n_groups = self.sysm.track.n_groups
-            self._scales = np.zeros((max(len(self.keys), 1), n_groups, S))
+    def _set_stations(self, gw, S):
+        if self._gw is not gw:  # the per-station values change only at a window shift
+            n_stations = self.sysm.track.n_stations
+            self._scales = np.zeros((max(len(self.keys), 1), n_stations, S))
             for ki, key in enumerate(self.keys):
                 self._scales[ki] = gw[key]
             self._gw = gw

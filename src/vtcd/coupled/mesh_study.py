@@ -34,7 +34,7 @@ def run_mesh(vehicle, tables, params, irregularity, per_bay: int, length: float,
 
     settings = dict(length=length, run_in=run_in, speed=speed, rail_elements_per_bay=per_bay)
     probe = Simulation(vehicle, params, tables, irregularity, RunSettings(**settings))
-    limit = probe.stable_dt(probe.line_groups(None, 1))
+    limit = probe.stable_dt(probe.line_stations(None, 1))
     dt = min(dt_max, round_down(0.98 * limit, 2))
     every = max(1, int(round(2.5e-4 / dt)))
     sim = Simulation(vehicle, params, tables, irregularity,

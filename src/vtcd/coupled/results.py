@@ -34,10 +34,10 @@ def _plain_var(dims, data, units, long_name):
 
 
 class Recorder:
-    def __init__(self, sim, n_samples: int, line_groups):
+    def __init__(self, sim, n_samples: int, line_stations):
         self.sim = sim
         self.S = n_samples
-        self.line_groups = line_groups
+        self.line_stations = line_stations
         self.rows: dict[str, list] = {}
         self.t: list[float] = []
         self.status = np.zeros(n_samples, dtype=np.int32)
@@ -78,19 +78,19 @@ class Recorder:
         x = self.probes - x_w0
         return bool(np.any((x >= self._probe_lo - 1.0) & (x <= self._probe_hi + 1.0)))
 
-    def record_probes(self, X, V, A, groups, x_w0, count: int = 1):
+    def record_probes(self, X, V, A, stations, x_w0, count: int = 1):
         """Probe responses of the current state, or NaN rows while no probe is in the window."""
         if not self.probes.size:
             return
         if count == 1 and self.probes_inside(x_w0):
-            self._record_probes(X, V, A, groups, x_w0)
+            self._record_probes(X, V, A, stations, x_w0)
             return
         nan = np.full((self.probes.size, 2, self.S), np.nan)
         for _ in range(count):
             for k in ("rz", "ry", "raz", "ray", "sz", "saz", "pf"):
                 self._add("probe_" + k, nan)
 
-    def _record_probes(self, X, V, A, groups, x_w0):
+    def _record_probes(self, X, V, A, stations, x_w0):
         sysm, op = self.sim.system, self.sim.op
         lay = self.sim.track.layout
         n_p = self.probes.size
@@ -111,8 +111,8 @@ class Recorder:
                 vals["sz"][i, side] = X[seat]
                 vals["saz"][i, side] = A[seat]
                 g = 2 * pad + side
-                vals["pf"][i, side] = (groups["pad.stiffness_z"][g] * (X[rail] - X[seat])
-                                       + groups["pad.damping_z"][g] * (V[rail] - V[seat]))
+                vals["pf"][i, side] = (stations["pad.stiffness_z"][g] * (X[rail] - X[seat])
+                                       + stations["pad.damping_z"][g] * (V[rail] - V[seat]))
         for k, v in vals.items():
             self._add("probe_" + k, v)
 
@@ -185,7 +185,7 @@ class Recorder:
         for key, var in (("pad.stiffness_z", "pad_stiffness_z"), ("pad.stiffness_y",
                                                                   "pad_stiffness_y"),
                          ("cam.stiffness_z", "cam_stiffness_z")):
-            vals = self.line_groups[key].T.reshape(self.S, n_pads, 2)
+            vals = self.line_stations[key].T.reshape(self.S, n_pads, 2)
             if np.allclose(vals[:, :, 0], vals[:, :, 1]):
                 data[var] = _plain_var(("sample", "pad"), vals[:, :, 0],
                                        sim.params.spec(key).unit, f"{key} used, per pad")

@@ -26,7 +26,7 @@ from vtcd.params import ParameterSet
 from vtcd.coupled.system import O, OUT, CoupledSystem, Irregularity
 from vtcd.track import SlabTrack, TrackLayout, TrackMesh
 from vtcd.track.fields import FieldResolver
-from vtcd.track.operator import GROUP_KEYS, TrackOperator
+from vtcd.track.operator import STATION_KEYS, TrackOperator
 from vtcd.vehicle.model import Vehicle
 
 
@@ -105,12 +105,12 @@ class Simulation:
     # ------------------------------------------------------------------ fields
     def _check_uniform_for_cyclic(self):
         for key, value in self.params.values.items():
-            if key in GROUP_KEYS or key.startswith(("track.", "pad.spacing", "slab.length",
+            if key in STATION_KEYS or key.startswith(("track.", "pad.spacing", "slab.length",
                                                     "slab.width", "slab.gap", "rail.beam")):
                 continue
             if callable(value) or np.ndim(value) > 0:
                 raise ModelError(f"{key} varies along the line; with the cyclic window only pad "
-                                 f"and CAM keys may vary ({', '.join(GROUP_KEYS)}); run with "
+                                 f"and CAM keys may vary ({', '.join(STATION_KEYS)}); run with "
                                  "window = 'full' for a varying rail or slab")
 
     @property
@@ -121,18 +121,18 @@ class Simulation:
     def line_pad_x(self) -> np.ndarray:
         return self.line_layout.pad_x
 
-    def line_groups(self, fields: dict | None, n_samples: int) -> dict[str, np.ndarray]:
-        """Per-(pad, side) values along the whole line for every group key: (n_groups, S).
+    def line_stations(self, fields: dict | None, n_samples: int) -> dict[str, np.ndarray]:
+        """Per-(pad, side) values along the whole line for every station key: (n_stations, S).
 
         ``fields[key]`` overrides a key per sample: (S, n_pads) or (S, n_pads, 2) in SI."""
         out = {}
         fields = fields or {}
-        unknown = [k for k in fields if k not in GROUP_KEYS]
+        unknown = [k for k in fields if k not in STATION_KEYS]
         if unknown:
             raise ModelError(f"{', '.join(unknown)} cannot vary per sample; per-sample keys are "
-                             f"{', '.join(GROUP_KEYS)}")
+                             f"{', '.join(STATION_KEYS)}")
         n = self.n_line_pads
-        for key in GROUP_KEYS:
+        for key in STATION_KEYS:
             if key in fields:
                 arr = np.asarray(fields[key], dtype=float)
                 if arr.ndim == 2:
@@ -148,13 +148,13 @@ class Simulation:
                 out[key] = np.repeat(base[:, None], n_samples, axis=1)
         return out
 
-    def window_groups(self, line_groups, first_slab: int) -> dict[str, np.ndarray]:
+    def window_stations(self, line_stations, first_slab: int) -> dict[str, np.ndarray]:
         g0 = 2 * first_slab * self.line_layout.pads_per_slab
-        n = self.op.n_groups
-        return {k: np.ascontiguousarray(v[g0:g0 + n]) for k, v in line_groups.items()}
+        n = self.op.n_stations
+        return {k: np.ascontiguousarray(v[g0:g0 + n]) for k, v in line_stations.items()}
 
     # ------------------------------------------------------------------ statics
-    def static_state(self, groups: dict[str, np.ndarray], x_car: float, x_w0: float):
+    def static_state(self, stations: dict[str, np.ndarray], x_car: float, x_w0: float):
         """Static equilibrium under gravity with the nonlinear Hertz springs, per sample.
 
         Newton iterations on the vertical problem: track DOFs except the rails' and slabs'
@@ -163,7 +163,7 @@ class Simulation:
         their small transient dies out in the run-in (S1002 on a 1:40 rail has a contact jump
         near the centre, so a lateral static equilibrium need not exist)."""
         sysm, veh = self.system, self.vehicle
-        S = next(iter(groups.values())).shape[1]
+        S = next(iter(stations.values())).shape[1]
         X = np.zeros((sysm.n, S))
         keep = [i for i, name in enumerate(veh.names)
                 if name.split(".")[1] in ("z", "roll")
@@ -191,7 +191,7 @@ class Simulation:
             return K @ x - fc[:, 0] - sysm.f_ext, out
 
         for s in range(S):
-            gs = {k: v[:, s] for k, v in groups.items()}
+            gs = {k: v[:, s] for k, v in stations.items()}
             K = sp.block_diag([self.op.stiffness(gs), sp.csr_matrix(veh.K)]).tocsr()
             x = X[:, s].copy()
             R, out = residual(x, K)
@@ -242,7 +242,7 @@ class Simulation:
                              shape=(sysm.n, sysm.n))
 
     # ------------------------------------------------------------------ stability
-    def stability_limit(self, line_groups) -> tuple[float, int]:
+    def stability_limit(self, line_stations) -> tuple[float, int]:
         """Stability limit (s) of the explicit step over every track window the run will see,
         and the first line slab of the window that sets it.
 
@@ -250,10 +250,10 @@ class Simulation:
         stiffness: the track's eigenvalues grow with each of them (the unit matrices are
         positive semi-definite), so that window bounds every sample's."""
         extra = self._contact_omega()
-        stiff = [k for k in GROUP_KEYS if GROUP_KEYS[k][1] == "K"]
+        stiff = [k for k in STATION_KEYS if STATION_KEYS[k][1] == "K"]
         best, at, seen = np.inf, 0, {}
         for first in self.window_firsts():
-            g = {k: v.max(axis=1) for k, v in self.window_groups(line_groups, first).items()}
+            g = {k: v.max(axis=1) for k, v in self.window_stations(line_stations, first).items()}
             key = b"".join(g[k].tobytes() for k in stiff)
             if key not in seen:
                 seen[key] = stable_dt(self.op.stiffness(g), self.op.m_lumped, extra_omega=extra)
@@ -261,9 +261,9 @@ class Simulation:
                 best, at = seen[key], first
         return best, at
 
-    def stable_dt(self, line_groups) -> float:
+    def stable_dt(self, line_stations) -> float:
         """The stability limit (s) over every window of the run (see ``stability_limit``)."""
-        return self.stability_limit(line_groups)[0]
+        return self.stability_limit(line_stations)[0]
 
     def _contact_omega(self) -> float:
         """A wheel on its rail node through the linearised Hertz spring (rad/s)."""
@@ -302,10 +302,10 @@ class Simulation:
         t0 = time.perf_counter()
         s = self.settings
         S = _batch_size(fields, n_samples)
-        lg = self.line_groups(fields, S)
+        lg = self.line_stations(fields, S)
         self.system.partition({k: float(v.flat[0]) for k, v in lg.items() if np.all(v == v.flat[0])})
         first_slab = 0
-        gw = self.window_groups(lg, first_slab)
+        gw = self.window_stations(lg, first_slab)
         limit, worst = self.stability_limit(lg)
         self.last_stability_limit = limit
         check_dt(s.dt, limit, where=self._window_text(worst))
@@ -357,7 +357,7 @@ class Simulation:
                 x_car -= self.pitch
                 x_w0 += self.pitch
                 first_slab += 1
-                gw = self.window_groups(lg, first_slab)
+                gw = self.window_stations(lg, first_slab)
             bad = ~np.all(np.isfinite(X), axis=0)
             if np.any(bad & (rec.status == 0)):
                 rec.diverged(bad, n * s.dt, x_w0 + x_car - self.x_origin)

@@ -20,7 +20,7 @@ from vtcd.contact.wheelrail import F as TF
 from vtcd.contact.wheelrail import WheelRailTables
 from vtcd.coupled.variables import FIELD_SIDE, O, OUT
 from vtcd.track import elements as el
-from vtcd.track.operator import GROUP_KEYS, TrackOperator
+from vtcd.track.operator import STATION_KEYS, TrackOperator
 from vtcd.vehicle.model import Vehicle
 
 
@@ -78,37 +78,37 @@ class CoupledSystem:
 
     # ------------------------------------------------------------------ track forces
     def partition(self, constants: dict[str, float]):
-        """Fold the group keys that are the same everywhere and in every sample into fixed
-        sparse matrices; the others stay per-sample groups (``varying``)."""
+        """Fold the station keys that are the same everywhere and in every sample into fixed
+        sparse matrices; the others stay per-sample stations (``varying``)."""
         op = self.track
         n = self.n_t
         self.K_fix = op.K_fixed.copy()
         self.C_fix = sp.csr_matrix((n, n))
         for key, value in constants.items():
-            struct, kind = GROUP_KEYS[key]
-            m = op.structures[struct].matrix(np.full(op.n_groups, value), n)
+            struct, kind = STATION_KEYS[key]
+            m = op.structures[struct].matrix(np.full(op.n_stations, value), n)
             if kind == "K":
                 self.K_fix = self.K_fix + m
             else:
                 self.C_fix = self.C_fix + m
         self.K_fix, self.C_fix = self.K_fix.tocsr(), self.C_fix.tocsr()
-        self.varying = [k for k in GROUP_KEYS if k not in constants]
+        self.varying = [k for k in STATION_KEYS if k not in constants]
         self._sum_rows = {}
         for key in self.varying:
-            g = op.structures[GROUP_KEYS[key][0]]
+            g = op.structures[STATION_KEYS[key][0]]
             self._sum_rows[key] = sp.csr_matrix(
                 (np.ones(g.rows.size), (g.rows, np.arange(g.rows.size))), shape=(n, g.rows.size))
 
-    def track_internal(self, X, V, groups: dict[str, np.ndarray]) -> np.ndarray:
-        """-(K X + C V) on the track DOFs; ``groups[key]`` is (n_groups, S) per sample."""
+    def track_internal(self, X, V, stations: dict[str, np.ndarray]) -> np.ndarray:
+        """-(K X + C V) on the track DOFs; ``stations[key]`` is (n_stations, S) per sample."""
         op = self.track
         XT, VT = X[: self.n_t], V[: self.n_t]
         f = -(self.K_fix @ XT) - self.C_fix @ VT
         for key in self.varying:
-            struct, kind = GROUP_KEYS[key]
+            struct, kind = STATION_KEYS[key]
             g = op.structures[struct]
             src = XT if kind == "K" else VT
-            f -= self._sum_rows[key] @ (g.vals[:, None] * groups[key][g.gid] * src[g.cols])
+            f -= self._sum_rows[key] @ (g.vals[:, None] * stations[key][g.gid] * src[g.cols])
         return f
 
     # ------------------------------------------------------------------ contact
@@ -212,9 +212,9 @@ class CoupledSystem:
                 o[O["MZ"]] = mn
         return Fout, out
 
-    def accelerations(self, X, V, groups, x_car, x_window0):
+    def accelerations(self, X, V, stations, x_car, x_window0):
         f = np.zeros_like(X)
-        f[: self.n_t] = self.track_internal(X, V, groups)
+        f[: self.n_t] = self.track_internal(X, V, stations)
         XV, VV = X[self.n_t:], V[self.n_t:]
         f[self.n_t:] = -(self.KV @ XV + self.CV @ VV)
         fc, out = self.contact_forces(X, V, x_car, x_window0)

@@ -323,11 +323,11 @@ class DynamicRunner:
         return {"kind": self.kind, "config": config_text(self.config)}
 
     def field_points(self, key: str) -> FieldPoints:
-        from vtcd.track.operator import GROUP_KEYS
+        from vtcd.track.operator import STATION_KEYS
 
-        if key not in GROUP_KEYS:
+        if key not in STATION_KEYS:
             raise VtcdError(f"the dynamic runner cannot make {key} random per sample: use a "
-                            f"pad or CAM key ({', '.join(GROUP_KEYS)})")
+                            f"pad or CAM key ({', '.join(STATION_KEYS)})")
         prep = self._prepared()
         sim = prep.simulation
         return FieldPoints(sim.n_line_pads, float(sim.params["pad.spacing"]), "pad", "x_pad",

@@ -1,11 +1,12 @@
 """The track as the time integration sees it: a fixed sparse part shared by all samples and
-per-sample "group" parts for the keys that may vary from pad to pad and sample to sample.
+per-sample parts for the keys that may vary from station to station and sample to sample; a
+*station* is one rail-pad position on one rail (pad, side).
 
-``K(sample) = K_fixed + sum_g k[g, sample] K_g`` where each group g is one rail-pad position and
-rail side, and ``K_g`` a small unit matrix (the pad's incidence, or the CA-mortar cell under
+``K(sample) = K_fixed + sum_g k[g, sample] K_g`` where g runs over the stations and ``K_g`` is a
+small unit matrix (the pad's incidence, or the CA-mortar cell under
 that pad and rail, eq. 6). The same holds for the damping. This is what lets samples with
 different random pads run as columns of one batch, and lets a cyclic window move along the line
-by shifting the per-group values instead of re-assembling (DESIGN.md section 4).
+by shifting the per-station values instead of re-assembling.
 """
 
 from __future__ import annotations
@@ -19,8 +20,8 @@ from vtcd.track import elements as el
 from vtcd.track.assemble import SlabTrack
 from vtcd.track.layout import RAIL_DOF
 
-# per-pad keys handled as groups: key -> (structure, "K" or "C")
-GROUP_KEYS = {
+# per-station keys: key -> (structure, "K" or "C")
+STATION_KEYS = {
     "pad.stiffness_z": ("pad_z", "K"), "pad.damping_z": ("pad_z", "C"),
     "pad.stiffness_y": ("pad_y", "K"), "pad.damping_y": ("pad_y", "C"),
     "cam.stiffness_z": ("cam_z", "K"), "cam.damping_z": ("cam_z_lumped", "C"),
@@ -29,8 +30,8 @@ GROUP_KEYS = {
 
 
 @dataclass
-class GroupMatrix:
-    """Unit entries of one structure: value v at (row, col) scaled by the value of group gid."""
+class StationMatrix:
+    """Unit entries of one structure: value v at (row, col) scaled by the value of station gid."""
 
     rows: np.ndarray
     cols: np.ndarray
@@ -42,7 +43,7 @@ class GroupMatrix:
 
 
 def _coo(G: sp.csr_matrix, weight: np.ndarray | None = None):
-    """Entries of G^T diag(e_g) G for every row g of G (one group per row), as a GroupMatrix."""
+    """Entries of G^T diag(e_g) G for every row g of G (one station per row), as a StationMatrix."""
     G = G.tocsr()
     rows, cols, vals, gid = [], [], [], []
     for g in range(G.shape[0]):
@@ -56,12 +57,12 @@ def _coo(G: sp.csr_matrix, weight: np.ndarray | None = None):
     return [np.concatenate(v) for v in (rows, cols, vals, gid)]
 
 
-def _merge(*parts) -> GroupMatrix:
-    return GroupMatrix(*(np.concatenate(x) for x in zip(*parts)))
+def _merge(*parts) -> StationMatrix:
+    return StationMatrix(*(np.concatenate(x) for x in zip(*parts)))
 
 
 class TrackOperator:
-    """Fixed matrices, group structures, lumped mass and rail lookup of a SlabTrack."""
+    """Fixed matrices, station structures, lumped mass and rail lookup of a SlabTrack."""
 
     def __init__(self, track: SlabTrack):
         self.track = track
@@ -81,7 +82,7 @@ class TrackOperator:
         # the CAM damping enters the time integration lumped (HRZ diagonal of each cell):
         # a full consistent damping matrix would nearly double the work per step
         self.structures["cam_z_lumped"] = _lumped_cells(self.structures["cam_z"], lay)
-        self.n_groups = 2 * lay.n_pads
+        self.n_stations = 2 * lay.n_pads
         # rail lookup for the contact: node x, DOFs of w, w_x, v, v_x per node and side
         nodes = np.arange(lay.n_rail_nodes)
         self.rail_x0 = float(lay.rail_x[0])
@@ -93,12 +94,12 @@ class TrackOperator:
         self.rail_phi = np.ascontiguousarray(track.rail_phi)
         self.rail_ei = np.ascontiguousarray(track.rail_ei)
 
-    def group_values(self) -> dict[str, np.ndarray]:
-        """Per-group values (n_groups,) of every group key, from the track's parameters."""
-        return {key: self.track.fields.pad(key).ravel() for key in GROUP_KEYS}
+    def station_values(self) -> dict[str, np.ndarray]:
+        """Per-station values (n_stations,) of every station key, from the track's parameters."""
+        return {key: self.track.fields.pad(key).ravel() for key in STATION_KEYS}
 
     def stiffness(self, values: dict[str, np.ndarray]) -> sp.csr_matrix:
-        """Total stiffness for one sample's group values (for statics and checks)."""
+        """Total stiffness for one sample's station values (for statics and checks)."""
         return self._total("K", values) + self.K_fixed
 
     def damping(self, values: dict[str, np.ndarray]) -> sp.csr_matrix:
@@ -106,12 +107,12 @@ class TrackOperator:
 
     def _total(self, kind, values):
         out = sp.csr_matrix((self.n, self.n))
-        for key, (struct, k) in GROUP_KEYS.items():
+        for key, (struct, k) in STATION_KEYS.items():
             if k == kind:
                 out = out + self.structures[struct].matrix(values[key], self.n)
         return out.tocsr()
 
-    # -- CA mortar as groups
+    # -- CA mortar as stations
     def _cam_lateral_incidence(self) -> sp.csr_matrix:
         """One row per (pad, side): slab lateral displacement at the pad's x."""
         lay, tr = self.track.layout, self.track
@@ -125,7 +126,7 @@ class TrackOperator:
         return sp.csr_matrix((np.concatenate(v), (np.concatenate(r), np.concatenate(c))),
                              shape=(2 * lay.n_pads, self.n))
 
-    def _cam_vertical_cells(self) -> GroupMatrix:
+    def _cam_vertical_cells(self) -> StationMatrix:
         """Eq. (6) foundation matrices of the CAM cell under each pad and rail side.
 
         A cell spans the pad's bay (half-way to the neighbouring pads, clipped at the slab
@@ -165,10 +166,10 @@ class TrackOperator:
                 cols.append(np.tile(d, 12))
                 vals.append(m.ravel())
                 gid.append(np.full(144, g))
-        return GroupMatrix(*(np.concatenate(v) for v in (rows, cols, vals, gid)))
+        return StationMatrix(*(np.concatenate(v) for v in (rows, cols, vals, gid)))
 
 
-def _lumped_cells(cells: GroupMatrix, layout) -> GroupMatrix:
+def _lumped_cells(cells: StationMatrix, layout) -> StationMatrix:
     """HRZ lumping of every cell matrix: its diagonal, scaled so that the translational (W)
     entries keep the cell's total (the integral of f_v over the cell)."""
     diag = cells.rows == cells.cols
@@ -180,7 +181,7 @@ def _lumped_cells(cells: GroupMatrix, layout) -> GroupMatrix:
     w_diag = diag & is_w
     dsum = np.bincount(cells.gid[w_diag], cells.vals[w_diag], minlength=2 * layout.n_pads)
     scale = np.divide(total, dsum, out=np.zeros_like(total), where=dsum > 0)
-    return GroupMatrix(rows, rows.copy(), vals * scale[gid], gid)
+    return StationMatrix(rows, rows.copy(), vals * scale[gid], gid)
 
 
 def _sub_foundation(a: float, b: float, xi_lo: float, xi_hi: float, eta_lo: float = 0.0,
