@@ -40,3 +40,28 @@ def test_spin_creep_opposes_gravitational_stiffness(model, vehicle):
                         * row[side][TF["SIN"]] for side in (0, 1))
     assert gravitational < 0 and c.lateral_force < 0  # both restore the wheelset
     assert abs(c.lateral_force) < abs(gravitational)
+
+
+def test_centred_wheelset_rail_force_closed_form(model, vehicle):
+    """A centred wheelset rolling straight has only spin creep, phi = sin(delta) / r0 (its
+    contact normal leans by delta): each rail receives Q = N sin(delta) - F cos(delta) towards
+    its field side, with Kalker's spin force F = G c^3 C23 phi (saturated as the model)."""
+    import numpy as np
+
+    from vtcd.contact.creep import she_saturate
+    from vtcd.coupled.quasistatic import wheelset_contact
+
+    sysm = model.system
+    load = float(vehicle.static_equilibrium().wheel_loads[0].sum())
+    c = wheelset_contact(sysm, 0.0, load, x_car=model.x_start)
+    for side in (0, 1):
+        row = sysm.tables.at(side, 0.0)
+        n = float(c.normal_force[side])
+        delta = row[TF["ANGLE"]]
+        ab = row[TF["A1"]] * row[TF["B1"]] * np.cbrt(n) ** 2
+        spin = sysm.tables.material.shear_modulus * ab**1.5 * row[TF["C23"]] * np.sin(delta) \
+            / sysm.r0
+        spin = float(she_saturate(spin, 0.0, 0.0, n, sysm.tables.material.friction)[0])
+        expected = n * np.sin(delta) - spin * np.cos(delta)
+        assert c.rail_lateral_force[side] == pytest.approx(expected, rel=1e-6)
+        assert 0 < expected < 0.5 * n * np.sin(delta)  # spin creep takes back over half

@@ -1,0 +1,215 @@
+"""Write docs/verification.md: the forward model against answers known independently of it.
+
+Each check computes a quantity with vtcd and compares it with a closed form, a published table
+or a reference computation that does not share vtcd's code path; the table lists the
+reference, vtcd's value, the tolerance, the outcome and the test that enforces it.
+Run (about a minute): .venv/bin/python benchmarks/verification_report.py [-o docs/verification.md]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from vtcd.contact.creep import kalker_coefficients, kalker_linear, she_saturate
+from vtcd.contact.slip_field import PatchFlexibilities, simplified_theory_forces
+from vtcd.contact.wheelrail import ContactMaterial, build_tables
+from vtcd.contact.wheelrail import F as TF
+from vtcd.coupled.simulation import RunSettings, Simulation
+from vtcd.coupled.variables import O
+from vtcd.params import load_set
+from vtcd.track import elements as el
+from vtcd.vehicle import build_vehicle
+
+
+@dataclass
+class Check:
+    name: str
+    quantity: str
+    reference: str
+    value: str
+    tolerance: str
+    passed: bool
+    command: str
+
+
+def kalker_table() -> Check:
+    # Kalker (1990) Table E.3 entries (a/b, nu, coefficient index, value)
+    entries = [(1.0, 0.25, 0, 4.12), (0.5, 0.0, 1, 2.88), (0.1, 0.25, 2, 0.473),
+               (2.0, 0.5, 0, 6.11), (10.0, 0.0, 2, 12.2), (0.1, 0.25, 3, 8.28),
+               (1.0, 0.25, 3, 1.19), (10.0, 0.25, 3, 0.526)]
+    dev = max(abs(kalker_coefficients(g, nu)[i] / v - 1) for g, nu, i, v in entries)
+    return Check("Kalker coefficients", "C11, C22, C23, C33 at 8 table entries (max rel. dev.)",
+                 "Kalker 1990, Table E.3", f"{dev:.1e}", "1e-9", dev < 1e-9,
+                 "pytest tests/unit/contact/test_creep.py")
+
+
+def slip_integral() -> Check:
+    a, b, g, nu, v = 6e-3, 4e-3, 8e10, 0.28, 80.0
+    flex = PatchFlexibilities.kalker(a, b, g, *kalker_coefficients(a / b, nu))
+    dev = 0.0
+    for xi, eta, phi in [(1e-3, 0, 0), (0, 1e-3, 0), (0, 0, 0.05), (2e-4, -3e-4, 0.02)]:
+        def slip(p, xi=xi, eta=eta, phi=phi):
+            return np.array([xi * v, eta * v, 0.0]) + phi * v * np.cross([0, 0, 1.0], p)
+        f, m = simplified_theory_forces([0, 0, 0], [0, 0, 1], [1, 0, 0], v, a, b, flex, slip,
+                                        n_grid=200)
+        fx, fy, mz = kalker_linear(a, b, g, nu, xi, eta, phi)
+        dev = max(dev, np.hypot(f[0] - fx, f[1] - fy) / np.hypot(fx, fy),
+                  abs(m - mz) / max(abs(mz), 1e-9) if abs(mz) > 1e-6 else 0.0)
+    return Check("Simplified theory over the patch", "creep forces and spin moment, 4 creepage "
+                 "sets (max rel. dev.)", "Kalker's linear theory (1967, 1990)", f"{dev:.1e}",
+                 "1e-3", dev < 1e-3, "pytest tests/unit/contact/test_slip_field.py")
+
+
+def frame_free_creep(sim) -> Check:
+    from vtcd.coupled.creep_check import creep_check
+
+    rows = creep_check(sim, "numba")
+    dev = max(r.force_error / r.force_scale for r in rows)
+    merr = max(r.moment_error for r in rows)
+    ok = all(r.force_error < 0.01 * r.force_scale + 1.0
+             and r.moment_error < 0.01 * r.moment_scale + 0.05 for r in rows)
+    return Check("Creep kinematics and signs", f"creep force vector and spin moment of the "
+                 f"coupled kernel, {len(rows)} wheel cases, every creepage source alone and "
+                 "combined (max rel. dev. of the force; max moment error)",
+                 "rigid slip field of the wheelset in space, simplified theory over the patch",
+                 f"{dev:.1e}; {merr:.3f} N m", "1 % + 1 N; 1 % + 0.05 N m", ok,
+                 "pytest tests/integration/test_creep_kinematics.py")
+
+
+def centred_wheelset(sim, vehicle) -> Check:
+    """Q = N sin(delta) - G c^3 C23 (sin(delta) / r0) cos(delta) (saturated as the model)."""
+    from vtcd.coupled.quasistatic import wheelset_contact
+
+    load = float(vehicle.static_equilibrium().wheel_loads[0].sum())
+    c = wheelset_contact(sim.system, 0.0, load, x_car=sim.x_start)
+    row = sim.tables.at(0, 0.0)
+    n = float(c.normal_force[0])
+    delta, r0 = row[TF["ANGLE"]], sim.system.r0
+    a, b = row[TF["A1"]] * np.cbrt(n), row[TF["B1"]] * np.cbrt(n)
+    g = sim.tables.material.shear_modulus
+    f_spin = g * (a * b) ** 1.5 * row[TF["C23"]] * np.sin(delta) / r0
+    f_spin = float(she_saturate(f_spin, 0.0, 0.0, n, sim.tables.material.friction)[0])
+    ref = n * np.sin(delta) - f_spin * np.cos(delta)
+    got = float(c.rail_lateral_force[0])
+    dev = abs(got / ref - 1)
+    return Check("Centred wheelset", "lateral force on each rail (N, field side)",
+                 "N sin(d) - G c^3 C23 (sin(d)/r0) cos(d), Kalker's spin term",
+                 f"{got:.1f} (ref. {ref:.1f})", "1e-6", dev < 1e-6,
+                 "pytest tests/integration/test_creep_kinematics.py")
+
+
+def point_compliance() -> Check:
+    E, I, kga, L = 2.059e11, 3.217e-5, 0.4 * 7.92e10 * 7.745e-3, 0.65
+    dev = 0.0
+    for s in (0.1, 0.37, 0.5, 0.8):
+        euler = el.clamped_point_compliance(s, L, E * I, 0.0)
+        dev = max(dev, abs(euler / (s**3 * (1 - s) ** 3 * L**3 / (3 * E * I)) - 1))
+        shear = el.clamped_point_compliance(s, L, 1e6 * E * I, 12e6 * E * I / (kga * L**2))
+        dev = max(dev, abs(shear / (s * (1 - s) * L / kga) - 1) - 1e-5)
+    return Check("Rail under a point load inside an element", "clamped-clamped deflection at "
+                 "the load, Euler and pure-shear limits (max rel. dev.)",
+                 "Roark, Table 8.1 case 1d; s(1-s)L/(kGA)", f"{max(dev, 0):.1e}", "1e-5",
+                 dev < 1e-5, "pytest tests/unit/track/test_beam_elements.py")
+
+
+def ss_beam_frequency() -> Check:
+    """First frequency of a simply supported Euler beam: (pi/L)^2 sqrt(EI/m)."""
+    E, I, m, L, n = 2.059e11, 3.217e-5, 60.64, 6.5, 20
+    h = L / n
+    ke = el.beam_stiffness(E, I, np.full(n, h), np.zeros(n))
+    me = el.beam_consistent_mass(m, 0.0, np.full(n, h), np.zeros(n))
+    K, M = np.zeros((2 * n + 2,) * 2), np.zeros((2 * n + 2,) * 2)
+    for e in range(n):
+        d = slice(2 * e, 2 * e + 4)
+        K[d, d] += ke[e]
+        M[d, d] += me[e]
+    keep = [i for i in range(2 * n + 2) if i not in (0, 2 * n)]
+    import scipy.linalg
+
+    w = np.sqrt(scipy.linalg.eigh(K[np.ix_(keep, keep)], M[np.ix_(keep, keep)],
+                                  eigvals_only=True)[0])
+    ref = (np.pi / L) ** 2 * np.sqrt(E * I / m)
+    dev = abs(w / ref - 1)
+    return Check("Rail beam element", "first bending frequency of a simply supported 6.5 m "
+                 "span, 20 Euler elements (rad/s)", "(pi/L)^2 sqrt(EI/m)", f"{w:.2f} (ref. {ref:.2f})", "1e-6",
+                 dev < 1e-6, "pytest tests/unit/track/test_beam_elements.py")
+
+
+def static_mesh(vehicle, params) -> Check:
+    tables = build_tables(material=ContactMaterial(friction=1e-6))
+    zr = {}
+    for n in (1, 2):
+        sim = Simulation(vehicle, params, tables, None,
+                         RunSettings(length=5.0, run_in=1.0, rail_elements_per_bay=n))
+        lay, ws = sim.track.layout, sim.system.ws_x[0]
+        pad = int(np.argmin(np.abs(lay.pad_x - (sim.x_start + ws))))
+        x_car = float(lay.pad_x[pad] + lay.spacing / 2 - ws)
+        st = sim.window_stations(sim.line_stations(None, 1), 0)
+        X = sim.static_state(st, x_car, 0.0)
+        zr[n] = sim.system.contact_forces(X, np.zeros_like(X), x_car, 0.0)[1][:, :, O["ZR"], 0]
+    dev = float(np.abs(zr[1] / zr[2] - 1).max())
+    return Check("Wheel between rail nodes (statics)", "rail deflection under the 8 wheels, "
+                 "wheelset 1 mid-element (1 element per bay) against a node there (2 per bay), "
+                 "Timoshenko rail (max rel. dev.)", "the exact element with a node at the load",
+                 f"{dev:.1e}", "1e-7", dev < 1e-7,
+                 "pytest tests/integration/test_rail_contact.py")
+
+
+def rail_mesh(vehicle, params) -> Check:
+    from vtcd.coupled.mesh_study import run_mesh
+
+    tables = build_tables()
+    runs = {n: run_mesh(vehicle, tables, params, None, n, 30.0, 15.0, 300 / 3.6) for n in (2, 8)}
+    dev = abs(runs[2].lines[1] / runs[8].lines[1] - 1)
+    return Check("Rail mesh convergence (dynamics)", "pad-passing line of the wheel-rail force, "
+                 "smooth track, 300 km/h, 2 against 8 elements per bay (rel. dev.)",
+                 "the 8-per-bay mesh", f"{dev:.1e} ({runs[2].lines[1]:.0f} N vs "
+                 f"{runs[8].lines[1]:.0f} N)", "3e-2", dev < 3e-2,
+                 "python benchmarks/rail_contact_convergence.py; pytest -m slow "
+                 "tests/integration/test_rail_contact.py")
+
+
+def render(checks, seconds: float) -> str:
+    lines = ["# Verification of the forward model", "",
+             "Generated by `.venv/bin/python benchmarks/verification_report.py` "
+             f"({seconds:.0f} s). Each row compares a vtcd quantity with an answer known "
+             "independently of vtcd's code path; the last column names the test (or benchmark) "
+             "that checks it.", "",
+             "| check | quantity | reference | vtcd | tolerance | outcome | command |",
+             "|---|---|---|---|---|---|---|"]
+    for c in checks:
+        lines.append(f"| {c.name} | {c.quantity} | {c.reference} | {c.value} | {c.tolerance} | "
+                     f"{'pass' if c.passed else 'FAIL'} | `{c.command}` |")
+    lines += ["", "Not yet in this report: the coupled model against an independent reduced "
+              "model (a half vehicle on one rail on discrete pads on a rigid base with its own "
+              "integrator); convergence orders in the time step.", ""]
+    return "\n".join(lines)
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("-o", "--output", type=Path, default=Path("docs/verification.md"))
+    args = ap.parse_args()
+    t0 = time.perf_counter()
+    vehicle, params = build_vehicle("seed-paper-vehicle"), load_set("seed-paper-slab-track")
+    sim = Simulation(vehicle, params, build_tables(), None, RunSettings(length=5.0, run_in=1.0))
+    checks = [kalker_table(), slip_integral(), frame_free_creep(sim),
+              centred_wheelset(sim, vehicle), point_compliance(), ss_beam_frequency(),
+              static_mesh(vehicle, params), rail_mesh(vehicle, params)]
+    text = render(checks, time.perf_counter() - t0)
+    args.output.parent.mkdir(parents=True, exist_ok=True)
+    tmp = args.output.with_suffix(".md.tmp")
+    tmp.write_text(text)
+    tmp.replace(args.output)
+    for c in checks:
+        print(f"{'pass' if c.passed else 'FAIL'}  {c.name}: {c.value} (tolerance {c.tolerance})")
+    print(f"wrote {args.output}")
+
+
+if __name__ == "__main__":
+    main()
