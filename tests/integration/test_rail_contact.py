@@ -92,3 +92,22 @@ def test_wheel_rail_force_converges_with_the_rail_mesh(vehicle, tables, track_pa
               for n in (2, 8))
     assert r2.std == pytest.approx(r8.std, rel=0.01)
     assert r2.peak == pytest.approx(r8.peak, rel=0.01)
+
+
+def test_coupled_rail_lookup_uses_the_element_formulas(vehicle, tables, track_params):
+    """The reference step's written-out shape functions and point compliance are those of
+    ``vtcd.track.elements`` (the compiled step is held to the reference by the parity tests)."""
+    from vtcd.track import elements as el
+
+    sim = Simulation(vehicle, track_params, tables, None, RunSettings(length=5.0, run_in=1.0))
+    op = sim.op
+    for x in np.linspace(op.rail_x0 + 0.01, op.rail_x0 + 3.0, 7):
+        Nz, Ny, g, _, _ = sim.system.rail_interp(x)
+        e = int((x - op.rail_x0) // op.rail_h)
+        s = (x - op.rail_x0 - e * op.rail_h) / op.rail_h
+        for side in (0, 1):
+            phi, ei = op.rail_phi[side, e], op.rail_ei[side, e]
+            np.testing.assert_allclose(Nz[side], el.beam_shape(s, op.rail_h, phi[0]), rtol=1e-12)
+            np.testing.assert_allclose(Ny[side], el.beam_shape(s, op.rail_h, phi[1]), rtol=1e-12)
+            assert g[side] == pytest.approx(
+                el.clamped_point_compliance(s, op.rail_h, ei[0], phi[0]), rel=1e-12)

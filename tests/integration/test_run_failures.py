@@ -17,7 +17,7 @@ from vtcd.track.operator import TrackOperator
 
 def _unstable(monkeypatch):
     """Let a run take a step twice the stability limit (the check is what is bypassed)."""
-    monkeypatch.setattr(Simulation, "stability_limit", lambda self, lg: (1.0, 0))
+    monkeypatch.setattr(Simulation, "stability_limit", lambda self, lg, dt=None: (1.0, 0))
 
 
 def test_highest_frequency_is_the_same_in_every_call(track_params):
@@ -53,6 +53,9 @@ def test_stiff_pads_beyond_the_first_window_set_the_limit(vehicle, tables, track
     limit_stiff, at = sim.stability_limit(lg_stiff)
     assert limit_stiff < 0.9 * limit_soft
     assert at > 0
+    # the one-problem bound over all windows lies below every window's limit
+    bound, where = sim.stability_limit(lg_stiff, dt=1e-7)
+    assert where == -1 and bound <= limit_stiff * (1 + 1e-9)
     dt = 0.5 * (limit_soft + limit_stiff)
     sim_dt = Simulation(vehicle, track_params, tables, None,
                         RunSettings(length=60.0, run_in=5.0, dt=dt))

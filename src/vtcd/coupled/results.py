@@ -231,7 +231,8 @@ def divergence_message(ds, dt_hint: bool = True) -> str | None:
     msg = (f"the simulation diverged (non-finite response) at t = {t[j]:.6g} s with the car "
            f"body at x = {x[j]:.6g} m{which}")
     if dt_hint and "dt_s" in ds.attrs:
-        msg += (f"; dt = {ds.attrs['dt_s']:.6g} s (stability limit "
+        bound = " at least" if ds.attrs.get("stability_limit_is_bound", 0) else ""
+        msg += (f"; dt = {ds.attrs['dt_s']:.6g} s (stability limit{bound} "
                 f"{ds.attrs.get('stability_limit_dt_s', float('nan')):.6g} s)")
     return msg
 

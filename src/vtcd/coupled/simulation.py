@@ -242,18 +242,28 @@ class Simulation:
                              shape=(sysm.n, sysm.n))
 
     # ------------------------------------------------------------------ stability
-    def stability_limit(self, line_stations) -> tuple[float, int]:
+    def stability_limit(self, line_stations, dt: float | None = None) -> tuple[float, int]:
         """Stability limit (s) of the explicit step over every track window the run will see,
         and the first line slab of the window that sets it.
 
         Each window is taken at the largest value over the batch's samples of every pad and CAM
         stiffness: the track's eigenvalues grow with each of them (the unit matrices are
-        positive semi-definite), so that window bounds every sample's."""
+        positive semi-definite), so that window bounds every sample's. With ``dt``, one
+        eigenvalue problem first bounds all windows at once (each station at its largest value
+        over the windows); when dt is below that bound it is returned (window -1), else every
+        window is solved and the lowest limit returned."""
         extra = self._contact_omega()
         stiff = [k for k in STATION_KEYS if STATION_KEYS[k][1] == "K"]
+        firsts = self.window_firsts()
+        windows = [{k: v.max(axis=1) for k, v in self.window_stations(line_stations, f).items()}
+                   for f in firsts]
+        if dt is not None and len(windows) > 1:
+            bound = {k: np.max([w[k] for w in windows], axis=0) for k in windows[0]}
+            limit = stable_dt(self.op.stiffness(bound), self.op.m_lumped, extra_omega=extra)
+            if dt <= limit:
+                return limit, -1
         best, at, seen = np.inf, 0, {}
-        for first in self.window_firsts():
-            g = {k: v.max(axis=1) for k, v in self.window_stations(line_stations, first).items()}
+        for first, g in zip(firsts, windows):
             key = b"".join(g[k].tobytes() for k in stiff)
             if key not in seen:
                 seen[key] = stable_dt(self.op.stiffness(g), self.op.m_lumped, extra_omega=extra)
@@ -306,7 +316,7 @@ class Simulation:
         self.system.partition({k: float(v.flat[0]) for k, v in lg.items() if np.all(v == v.flat[0])})
         first_slab = 0
         gw = self.window_stations(lg, first_slab)
-        limit, worst = self.stability_limit(lg)
+        limit, worst = self.stability_limit(lg, s.dt)
         self.last_stability_limit = limit
         check_dt(s.dt, limit, where=self._window_text(worst))
         sysm, n_t = self.system, self.system.n_t
@@ -367,7 +377,9 @@ class Simulation:
         bar.close()
         t3 = time.perf_counter()
         ds = rec.dataset(sample_ids)
+        # the limit over every window, or (when the step is inside it) a lower bound of it
         ds.attrs["stability_limit_dt_s"] = limit
+        ds.attrs["stability_limit_is_bound"] = int(worst < 0)
         clock["dataset"] = time.perf_counter() - t3
         clock["total"] = time.perf_counter() - t0
         clock["shifts"] = clock["total"] - sum(v for k, v in clock.items() if k != "total")

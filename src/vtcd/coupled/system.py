@@ -19,7 +19,6 @@ import scipy.sparse as sp
 from vtcd.contact.wheelrail import F as TF
 from vtcd.contact.wheelrail import WheelRailTables
 from vtcd.coupled.variables import FIELD_SIDE, O, OUT
-from vtcd.track import elements as el
 from vtcd.track.operator import STATION_KEYS, TrackOperator
 from vtcd.vehicle.model import Vehicle
 
@@ -123,10 +122,10 @@ class CoupledSystem:
         s = (x - op.rail_x0 - e * op.rail_h) / op.rail_h
         h = op.rail_h
         phi, ei = op.rail_phi[:, e], op.rail_ei[:, e]  # (2 sides, 2 directions)
-        Nz = np.stack([el.beam_shape(s, h, phi[side, 0]) for side in (0, 1)])
-        Ny = np.stack([el.beam_shape(s, h, phi[side, 1]) for side in (0, 1)])
-        g = np.array([el.clamped_point_compliance(s, h, ei[side, 0], phi[side, 0])
-                      for side in (0, 1)])
+        Nz, Ny = _beam_shape(s, h, phi[:, 0]), _beam_shape(s, h, phi[:, 1])
+        q = s * (1 - s)  # elements.clamped_point_compliance, written out for speed
+        p = phi[:, 0]
+        g = q * h**3 * (p**2 + p * (1 + q) + 4 * q**2) / (12 * ei[:, 0] * (1 + p))
         d = op.rail_dofs
         dz = np.stack([[d[si, e, 0], d[si, e, 1], d[si, e + 1, 0], d[si, e + 1, 1]]
                        for si in (0, 1)])
@@ -220,6 +219,17 @@ class CoupledSystem:
         fc, out = self.contact_forces(X, V, x_car, x_window0)
         f += fc + self.f_ext[:, None]
         return f * self.m_inv[:, None], out
+
+
+def _beam_shape(s: float, h: float, p: np.ndarray) -> np.ndarray:
+    """``elements.beam_shape`` at one point for shear parameters p (sides,): (sides, 4)."""
+    d = 1.0 + p
+    out = np.empty((p.size, 4))
+    out[:, 0] = (2 * s**3 - 3 * s**2 - p * s + d) / d
+    out[:, 1] = h * (s**3 - (2 + p / 2) * s**2 + (1 + p / 2) * s) / d
+    out[:, 2] = (-2 * s**3 + 3 * s**2 + p * s) / d
+    out[:, 3] = h * (s**3 - (1 - p / 2) * s**2 - p / 2 * s) / d
+    return out
 
 
 HERTZ_SERIES_ITERATIONS = 6
