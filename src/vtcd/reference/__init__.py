@@ -1,0 +1,1 @@
+"""Reduced models written independently of the coupled solver, for its verification."""
