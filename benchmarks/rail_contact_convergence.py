@@ -17,7 +17,7 @@ import argparse
 
 from vtcd.contact.wheelrail import build_tables
 from vtcd.coupled.mesh_study import HARMONICS, run_mesh
-from vtcd.coupled.system import Irregularity
+from vtcd.coupled.system import RailIrregularity
 from vtcd.params import load_set
 from vtcd.vehicle import build_vehicle
 
@@ -33,7 +33,7 @@ def irregularity(case: str, length: float):
 
     irr = synthesize("tbt3352", length=length, dx=0.1, seed=3)
     z, y = irr.rails()
-    return Irregularity(irr.x0, irr.dx, z, y)
+    return RailIrregularity(irr.x0, irr.dx, z, y)
 
 
 def main():

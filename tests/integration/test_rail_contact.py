@@ -85,9 +85,9 @@ def test_wheel_rail_force_converges_with_the_rail_mesh(vehicle, tables, track_pa
         assert smooth[n].peak == pytest.approx(ref.peak, rel=0.01)
     assert smooth[2].lines[2] == pytest.approx(ref.lines[2], rel=0.15)
     irr = synthesize("tbt3352", length=length + run_in + 120.0, dx=0.1, seed=3)
-    from vtcd.coupled.system import Irregularity
+    from vtcd.coupled.system import RailIrregularity
 
-    rough = Irregularity(irr.x0, irr.dx, *irr.rails())
+    rough = RailIrregularity(irr.x0, irr.dx, *irr.rails())
     r2, r8 = (run_mesh(vehicle, tables, track_params, rough, n, length, run_in, speed)
               for n in (2, 8))
     assert r2.std == pytest.approx(r8.std, rel=0.01)

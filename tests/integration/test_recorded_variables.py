@@ -7,7 +7,7 @@ import pytest
 from vtcd import indices
 from vtcd.coupled.quasistatic import wheelset_contact
 from vtcd.coupled.simulation import RunSettings, Simulation
-from vtcd.coupled.system import Irregularity
+from vtcd.coupled.system import RailIrregularity
 from vtcd.coupled.variables import CONTACT_OUTPUTS, O, OUT, VARIABLES
 
 
@@ -23,7 +23,7 @@ def kinked(vehicle, tables, track_params):
     """Both rails kinked 3 mm to the right over 10 m: an asymmetric lateral response."""
     x = np.arange(0.0, 200.0, 0.1)
     a = np.where((x > 40) & (x < 50), 0.003 * np.sin(np.pi * (x - 40) / 10) ** 2, 0.0)
-    irr = Irregularity(0.0, 0.1, np.zeros((2, x.size)), np.stack([a, a]))
+    irr = RailIrregularity(0.0, 0.1, np.zeros((2, x.size)), np.stack([a, a]))
     sim = Simulation(vehicle, track_params, tables, irr,
                      RunSettings(length=40.0, run_in=0.0, record_every=5))
     return sim.run().isel(sample=0)

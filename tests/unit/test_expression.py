@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 
 from vtcd.config import track_parameters
 from vtcd.errors import ParameterError
-from vtcd.expression import expression
+from vtcd.config.expression import expression
 
 X = np.linspace(0.0, 60.0, 13)
 Y = np.zeros_like(X)
@@ -104,6 +104,12 @@ def test_fuzzed_text_either_evaluates_finitely_or_gives_a_parameter_error(tokens
         assert str(exc).startswith("k") and "\n" not in str(exc)
     else:
         assert value.shape == X.shape and np.all(np.isfinite(value))
+
+
+@pytest.mark.parametrize("text", ["0/0", "1/0", "1 % 0", "1 // 0", "pi / 0", "1 / (x - x)"])
+def test_division_by_zero_is_a_one_line_error(text):
+    with pytest.raises(ParameterError, match="is not finite at x"):
+        expression("pad.stiffness_z", text)(X, Y)
 
 
 @settings(max_examples=200, deadline=1000)

@@ -1,6 +1,5 @@
 """Track irregularities: spectra against their published tables, synthesis, files, CLI."""
 
-import json
 
 import numpy as np
 import pytest
@@ -192,7 +191,7 @@ def test_synthesis_input_errors():
 # ---------------------------------------------------------------------------------------------
 
 
-def test_per_rail_convention_and_kernel_arrays():
+def test_per_rail_convention():
     irr = ir.synthesize("tbt3352", 50.0, 0.1, 1.0, 120.0, seed=2)
     np.testing.assert_allclose(irr.z("left"), irr.vertical - irr.cross_level / 2)
     np.testing.assert_allclose(irr.z("right"), irr.vertical + irr.cross_level / 2)
@@ -202,16 +201,11 @@ def test_per_rail_convention_and_kernel_arrays():
     assert z.shape == y.shape == (2, irr.n)
     np.testing.assert_allclose(z[1] - z[0], irr.cross_level)
     np.testing.assert_allclose(y[1] - y[0], irr.gauge)
-    x0, dx, table = irr.kernel_arrays()
-    assert table.shape == (4, irr.n) and table.flags.c_contiguous and table.dtype == np.float64
-    np.testing.assert_array_equal(table[3], irr.y("right"))
     with pytest.raises(VtcdError, match="side"):
         irr.z("middle")
 
 
-def test_interpolation_vectorised_and_numba_kernel():
-    import numba
-
+def test_interpolation_and_the_coupled_equations_table_agree():
     irr = ir.synthesize("german-low", 40.0, 0.1, 1.0, 120.0, seed=4)
     xg = irr.x[5:9]
     np.testing.assert_allclose(irr.interp(xg, "z_left"), irr.z("left")[5:9], rtol=1e-12)
@@ -221,13 +215,17 @@ def test_interpolation_vectorised_and_numba_kernel():
     np.testing.assert_allclose(slope, np.diff(irr.vertical) / irr.dx)
     with pytest.raises(VtcdError, match="outside"):
         irr.interp([41.0])
-    x0, dx, table = irr.kernel_arrays()
-    kernel = numba.njit(ir.uniform_interp)
-    xq = np.array([0.0, 0.03, 12.345, 39.99, 40.0])
-    for row, q in enumerate(ir.RAIL_COLUMNS):
-        expect = irr.interp(xq, q)
-        got = [kernel(table, x0, dx, row, float(v)) for v in xq]
-        np.testing.assert_allclose(got, expect, rtol=1e-12, atol=1e-18)
+    shift = 28.6  # user line coordinates -> the simulation's internal ones
+    rails = irr.on_rails(shift)
+    xq = np.array([0.0, 0.03, 12.345, 39.97])
+    z, y, dz, dy = rails.at(xq + shift)
+    for side, name in enumerate(("left", "right")):
+        np.testing.assert_allclose(z[side], irr.interp(xq, f"z_{name}"), rtol=1e-9, atol=1e-15)
+        np.testing.assert_allclose(y[side], irr.interp(xq, f"y_{name}"), rtol=1e-9, atol=1e-15)
+        np.testing.assert_allclose(dz[side], irr.interp(xq, f"z_{name}", derivative=True),
+                                   rtol=1e-7, atol=1e-12)
+        np.testing.assert_allclose(dy[side], irr.interp(xq, f"y_{name}", derivative=True),
+                                   rtol=1e-7, atol=1e-12)
 
 
 def test_none_is_smooth_track():
@@ -320,60 +318,10 @@ def test_units_conflict_and_missing_file(tmp_path):
         ir.read_csv(tmp_path / "nope.csv")
 
 
-def test_from_config_section(tmp_path):
-    irr = ir.from_config({"spectrum": "none"}, 20.0)
-    assert np.all(irr.vertical == 0) and irr.length == pytest.approx(20.0)
-    a = ir.from_config({"spectrum": "tbt3352", "wavelength_max": 60.0}, 100.0, seed=3)
-    b = ir.synthesize("tbt3352", 100.0, 0.1, 1.0, 60.0, seed=3)
-    np.testing.assert_array_equal(a.vertical, b.vertical)
-    p = a.to_csv(tmp_path / "line.csv")
-    c = ir.from_config({"file": "line.csv"}, 100.0, base_dir=tmp_path)
-    np.testing.assert_array_equal(c.gauge, a.gauge)
-    with pytest.raises(VtcdError, match="covers 100 m"):
-        ir.from_config({"file": str(p)}, 500.0)
-    with pytest.raises(VtcdError, match="key 'lenght' is not known"):
-        ir.from_config({"lenght": 3}, 10.0)
-
-
-# ---------------------------------------------------------------------------------------------
-# Command line and figure
-# ---------------------------------------------------------------------------------------------
-
-
-@pytest.fixture
-def cli(monkeypatch, capsys):
-    from vtcd.cli import COMMANDS, main
-
-    monkeypatch.setitem(COMMANDS, "irregularity", "vtcd.cli.irregularity")
-
-    def run(*args):
-        code = main(list(args))
-        out = capsys.readouterr()
-        return code, out.out, out.err
-
-    return run
-
-
-def test_cli_synth_json_csv_and_plot(cli, tmp_path):
-    out, png = tmp_path / "irr.csv", tmp_path / "irr.png"
-    code, stdout, _ = cli("irregularity", "synth", "--length", "500", "--dx", "0.25",
-                          "--seed", "9", "-o", str(out), "--plot", str(png), "--json")
-    assert code == 0
-    doc = json.loads(stdout)
-    assert doc["spectrum"] == "tbt3352" and doc["n_points"] == 2001
-    for c in COMPONENTS:
-        assert doc["rms"][c] == pytest.approx(doc["rms_target"][c], rel=1e-6)
-    irr = ir.read_csv(out)
-    ref = ir.synthesize("tbt3352", 500.0, 0.25, 1.0, 120.0, seed=9)
-    np.testing.assert_array_equal(irr.cross_level, ref.cross_level)
-    assert png.stat().st_size > 20_000
-
-
-def test_cli_check_and_one_line_error(cli, tmp_path):
-    good = write(tmp_path, "x,vertical,gauge\n0,1.0,0.5\n0.5,-1.0,0.2\n1.0,0.5,0.0\n", "g.csv")
-    code, stdout, _ = cli("irregularity", "check", str(good), "--units", "mm", "--json")
-    assert code == 0
-    assert json.loads(stdout)["max_abs"]["vertical"] == pytest.approx(1e-3)
-    code, _, err = cli("irregularity", "check", str(good))
-    assert code == 2
-    assert err.count("\n") == 1 and "looks like millimetres" in err and "line 2" in err
+def test_millimetre_file_refuses_a_spike(tmp_path):
+    p = tmp_path / "mm.csv"
+    p.write_text("# units: mm\nx,vertical\n0,0.5\n1,1e6\n2,0.3\n")
+    with pytest.raises(VtcdError, match="line 4, column 'vertical': 1e\\+06 mm exceeds 50 mm"):
+        ir.read_csv(p)
+    p.write_text("# units: mm\nx,vertical\n0,0.5\n1,12.0\n2,0.3\n")
+    assert ir.read_csv(p).vertical[1] == pytest.approx(0.012)

@@ -8,16 +8,15 @@
   configuration's order, so sample ``i`` is the same whatever the batching, the worker count,
   the scheduler or an interruption and resume. (Adding a key after the existing ones leaves
   their fields unchanged; reordering the keys changes them.)
-* :func:`draw_run_fields` is that draw for a built single run: ``vtcd run`` uses sample 0 of the
-  ensemble of its configuration.
+* A single run (:meth:`vtcd.pipeline.BuiltRun.random_fields`) draws with the same
+  :func:`vtcd.fields.draw_by_sample`: ``vtcd run`` is sample 0 of the ensemble of its
+  configuration.
 
-This module imports nothing of the ensemble machinery (runners, executors, store), so the run
-configuration and the run pipeline can use it without an import cycle.
+This module imports nothing of the ensemble machinery (runners, executors, store).
 """
 
 from __future__ import annotations
 
-import copy
 import json
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -26,12 +25,13 @@ from typing import Any
 
 import numpy as np
 
-from vtcd.ensemble.status import _check_count, _plain
+from vtcd.ensemble.status import _check_count
 from vtcd.errors import VtcdError
-from vtcd.fields import RandomField, field_from_spec, sample_rngs
+from vtcd.plain import plain
+from vtcd.fields import RandomField, draw_by_sample, field_from_spec
 
 __all__ = ["TABLE_KEYS", "RandomKey", "EnsembleSpec", "FieldPoints", "draw_fields",
-           "draw_run_fields", "apply_config_assignments"]
+           "apply_config_assignments"]
 
 TABLE_KEYS = ("distribution", "cv", "mean", "params", "correlation_length", "r0", "r1", "n",
               "method")
@@ -55,7 +55,7 @@ class RandomKey:
         return field_from_spec(self.table, self.mean, spacing)
 
     def to_dict(self) -> dict:
-        return {"key": self.key, **{k: _plain(v) for k, v in self.table.items()},
+        return {"key": self.key, **{k: plain(v) for k, v in self.table.items()},
                 "mean": self.mean}
 
 
@@ -97,35 +97,33 @@ class EnsembleSpec:
         ``--set`` overrides `assignments` applied; ``random.pad.stiffness_z.cv=0.3`` sets a
         table entry). `seed` defaults to the configuration's ``run.seed``, else 1.
         """
-        from vtcd.config import track_parameters
         from vtcd.params import schema
 
         config = apply_config_assignments(config, assignments)
-        tables = config.get("random", {})
-        if not isinstance(tables, Mapping) or not tables:
+        tables = {t.key: t.spec() for t in config.random}
+        if not tables:
             raise VtcdError('the configuration has no [random."group.key"] table: an ensemble '
                             'needs at least one random track key, e.g. [random."pad.stiffness_z"]'
                             ' with distribution = "normal" and cv = 0.2 (or --set '
                             'random.pad.stiffness_z.cv=0.2)')
-        params = track_parameters(config, list(assignments))
+        params = config.track_parameters()
         specs = schema("track")
         keys = []
         for key, table in tables.items():
             keys.append(_random_key(key, table, params, specs))
         if seed is None:
-            seed = config.get("run", {}).get("seed", 1)
-        text = config_text if config_text is not None else json.dumps(
-            {k: _plain(v) for k, v in config.items() if k != "_dir"}, default=str)
+            seed = config.run.seed
+        text = config_text if config_text is not None else config.to_toml()
         return cls(tuple(keys), n_samples, seed, batch_size, text)
 
     @classmethod
     def from_toml(cls, path: str | Path | None, n_samples: int, seed: int | None = None,
                   batch_size: int = 8, assignments: Sequence[str] = ()) -> EnsembleSpec:
         """:meth:`from_config` on a TOML run-configuration file (its text is kept)."""
-        from vtcd.config import read_config
+        from vtcd.config import RunConfig
 
         text = Path(path).read_text() if path is not None and Path(path).exists() else ""
-        return cls.from_config(read_config(path), n_samples, seed, batch_size, assignments,
+        return cls.from_config(RunConfig.load(path), n_samples, seed, batch_size, assignments,
                                text)
 
     def key(self, name: str) -> RandomKey:
@@ -171,31 +169,12 @@ def _random_key(key, table, params, specs) -> RandomKey:
     return rk
 
 
-def apply_config_assignments(config: Mapping | None, assignments: Sequence[str]) -> dict:
-    """A copy of `config` with the non-track ``--set`` items applied (``run.seed=3``,
-    ``random.pad.stiffness_z.cv=0.3``); track keys are left to ``track_parameters``."""
-    from vtcd.config import split_assignments
-    from vtcd.params import schema
+def apply_config_assignments(config, assignments: Sequence[str]):
+    """The :class:`vtcd.config.RunConfig` of `config` (a RunConfig, a mapping as TOML reads
+    it, a path or None) with the ``--set`` items applied."""
+    from vtcd.config import as_config
 
-    config = copy.deepcopy(dict(config or {}))
-    _, other = split_assignments(list(assignments), schema("track"))
-    for dotted, value in other.items():
-        section, _, rest = dotted.partition(".")
-        if section == "track":
-            continue
-        if section == "random":
-            key, _, entry = rest.rpartition(".")
-            if not key or not entry:
-                raise VtcdError(f"--set {dotted}={value!r}: write random.GROUP.KEY.ENTRY=VALUE, "
-                                "e.g. random.pad.stiffness_z.cv=0.3")
-            config.setdefault("random", {}).setdefault(key, {})[entry] = value
-            continue
-        node = config.setdefault(section, {})
-        parts = rest.split(".")
-        for p in parts[:-1]:
-            node = node.setdefault(p, {})
-        node[parts[-1]] = value
-    return config
+    return as_config(config, assignments)
 
 
 # --------------------------------------------------------------------------------------------
@@ -232,12 +211,7 @@ def draw_fields(spec: EnsembleSpec, n_points, spacing, sample_indices) -> dict[s
     for k in spec.keys:
         _check_count(f"n_points of {k.key}", npts[k.key], "the number of points of its field")
     fields = {k.key: k.field(float(step[k.key])) for k in spec.keys}
-    out = {k.key: np.empty((idx.size, int(npts[k.key]))) for k in spec.keys}
-    for j, i in enumerate(idx):
-        rng = sample_rngs(spec.seed, [int(i)])
-        for k in spec.keys:
-            out[k.key][j] = fields[k.key].sample(int(npts[k.key]), rng=rng, n_samples=1)[0]
-    return out
+    return draw_by_sample(fields, {k.key: int(npts[k.key]) for k in spec.keys}, spec.seed, idx)
 
 
 def _per_key(value, spec: EnsembleSpec, what: str) -> dict:
@@ -258,22 +232,3 @@ def _indices(sample_indices) -> np.ndarray:
         raise VtcdError("sample_indices must be a 1-D sequence of non-negative integers, "
                         "e.g. range(0, 8)")
     return idx.astype(np.int64)
-
-
-
-def draw_run_fields(prep, sample_indices) -> dict[str, np.ndarray]:
-    """The random track fields of samples of a built run: ``{key: (len(indices), n_line_pads)}``.
-
-    `prep` is a built run (its ``config``, ``seed`` and ``simulation``). The draw is the
-    ensemble's (:func:`draw_fields` on the :class:`EnsembleSpec` of the configuration, base seed
-    ``run.seed``), so a single run's fields (sample 0) are those of sample 0 of ``vtcd ensemble``
-    with the same seed. ``{}`` when nothing is random.
-    """
-    idx = [int(i) for i in sample_indices]
-    if not prep.config.get("random") or not idx:
-        return {}
-    spec = EnsembleSpec.from_config(prep.config, max(idx) + 1, prep.seed,
-                                    assignments=prep.config.get("_track_assignments", ()),
-                                    config_text="")
-    sim = prep.simulation
-    return draw_fields(spec, sim.n_line_pads, float(sim.params["pad.spacing"]), idx)

@@ -22,8 +22,8 @@ TARGETS = ("pad.stiffness_z", "cam.stiffness_z")
 class Forward:
     """A built forward model and what estimation reads from it."""
 
-    prepared: Any           # the run-config builder's result (simulation + config + offset)
-    config: dict
+    prepared: Any           # the vtcd.pipeline.BuiltRun (simulation + config + offset)
+    config: Any             # its vtcd.config.RunConfig
 
     @property
     def simulation(self):
@@ -56,6 +56,12 @@ class Forward:
     def length(self) -> float:
         return float(self.simulation.settings.length)
 
+    @property
+    def config_text(self) -> str:
+        from vtcd.runconfig import config_text
+
+        return config_text(self.config)
+
     def record_x(self) -> np.ndarray:
         """Car-body centre positions (m, user coordinates) of a run's records."""
         s = self.simulation.settings
@@ -71,7 +77,7 @@ class Forward:
 
     def prior_table(self, key: str) -> dict:
         """The configuration's ``[random."key"]`` table (the prior's family and range), or {}."""
-        return dict((self.config.get("random") or {}).get(key, {}))
+        return next((t.spec() for t in self.config.random if t.key == key), {})
 
     def simulate(self, key: str, values: np.ndarray, progress: bool = False):
         """Run a batch: ``values`` (S, n_pads) of ``key``; an xarray Dataset with a leading
@@ -83,26 +89,22 @@ class Forward:
 
     def truth_fields(self) -> dict[str, np.ndarray]:
         """The fields a single ``vtcd run`` of this configuration uses (sample 0)."""
-        from vtcd.ensemble.spec import draw_run_fields
-
-        return draw_run_fields(self.prepared, [0])
+        return self.prepared.random_fields([0])
 
 
-def load_config(path=None, assignments=()) -> dict:
-    """Defaults, then the file, then ``--set`` entries, as for ``vtcd run``."""
-    from vtcd.runconfig import merged_config
+def load_config(path=None, assignments=()):
+    """Defaults, then the file, then ``--set`` entries, as for ``vtcd run`` (a RunConfig)."""
+    from vtcd.config import RunConfig
 
-    return merged_config(path, list(assignments))
+    return RunConfig.load(path, list(assignments))
 
 
-def build_forward(cfg: dict) -> Forward:
-    from vtcd.runconfig import build
+def build_forward(cfg) -> Forward:
+    from vtcd.pipeline import BuiltRun
 
-    return Forward(build(cfg), cfg)
+    return Forward(BuiltRun(cfg), cfg)
 
 
 def finish_run(ds, forward: Forward, wall: float):
     """A single run's Dataset in user coordinates, as ``vtcd run`` writes it."""
-    from vtcd.runconfig import config_text, finish
-
-    return finish(ds, forward.prepared, config_text(forward.config), wall)
+    return forward.prepared.finish(ds, wall)

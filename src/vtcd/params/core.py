@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from vtcd.errors import ParameterError
+from vtcd.plain import plain as _plain
 
 
 @dataclass(frozen=True)
@@ -176,14 +177,6 @@ class ParameterSet:
         return json.dumps(doc, indent=indent)
 
 
-def _plain(value):
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    if callable(value):
-        return getattr(value, "__name__", "function")
-    return value
-
-
 # ---------------------------------------------------------------- reading files
 
 
@@ -264,12 +257,6 @@ def parse_assignment(text: str) -> tuple[str, Any]:
     except tomllib.TOMLDecodeError:
         value = raw  # a bare word such as euler
     return key, value
-
-
-def apply_assignments(pset: ParameterSet, assignments: list[str]) -> ParameterSet:
-    if not assignments:
-        return pset
-    return pset.with_values(dict(parse_assignment(a) for a in assignments), source="--set")
 
 
 def evaluate(spec: Spec, value: Any, count: int, positions: Callable[[], tuple] | None,

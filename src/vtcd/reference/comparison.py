@@ -10,7 +10,7 @@ import numpy as np
 
 from vtcd.contact.wheelrail import F as TF
 from vtcd.coupled.simulation import RunSettings, Simulation
-from vtcd.coupled.system import Irregularity
+from vtcd.coupled.system import RailIrregularity
 from vtcd.reference.half_vehicle import HalfCar, ModalRail, simulate
 
 RIGID_BASE = {"rail.beam": "euler", "cam.stiffness_z": 1e11, "slab.youngs_modulus": 1e12}
@@ -37,7 +37,7 @@ def compare(vehicle, tables, track_params, speed: float = 300 / 3.6, length: flo
     irr = None
     if irregularity_z is not None:
         x0, dx, z = irregularity_z
-        irr = Irregularity(x0, dx, np.stack([z, z]), np.zeros((2, z.size)))
+        irr = RailIrregularity(x0, dx, np.stack([z, z]), np.zeros((2, z.size)))
     sim = Simulation(vehicle, params, tables, irr,
                      RunSettings(length=length, run_in=run_in, speed=speed, dt=dt,
                                  record_every=every))

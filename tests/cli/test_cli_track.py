@@ -32,13 +32,14 @@ def test_track_static_json_and_netcdf(capsys, tmp_path):
     assert abs(doc["support_reaction_z"] / 1e5 - 1) < 1e-9
     ds = xr.open_dataset(nc)
     assert ds["rail_displacement_z"].attrs["units"] == "m"
+    assert 'set = "seed-paper-slab-track"' in ds.attrs["config"]
     assert (tmp_path / "s.png").stat().st_size > 10_000
 
 
 def test_track_static_variants_with_set(capsys, tmp_path):
     def w(*extra):
         code, out, err = run(capsys, "track", "static", "--json", "-o", str(tmp_path / "v.nc"),
-                             *extra)
+                             "--overwrite", *extra)
         assert code == 0, err
         return json.loads(out)["rail_displacement_z"]
 
