@@ -199,9 +199,9 @@ def _profile_name(cfg: RunConfig, name: str) -> str:
 def _split_per_pad(track):
     """The track with per-pad arrays of pad and CAM keys replaced by their mean (the window is
     built from it), and those arrays ``{key: values}`` (run as per-sample fields)."""
-    from vtcd.track.operator import GROUP_KEYS
+    from vtcd.track.operator import STATION_KEYS
 
-    arrays = {k: np.asarray(track[k], dtype=float) for k in GROUP_KEYS
+    arrays = {k: np.asarray(track[k], dtype=float) for k in STATION_KEYS
               if isinstance(track[k], np.ndarray) and track[k].ndim > 0}
     if not arrays:
         return track, {}
@@ -223,14 +223,14 @@ def _check_per_pad(arrays: dict, n_pads: int, window: str) -> dict[str, np.ndarr
 def _random_fields(cfg: RunConfig, track, spacing: float) -> dict:
     """``{key: RandomField}`` of the ``[random]`` tables, on pad stations `spacing` m apart."""
     from vtcd.errors import VtcdError
-    from vtcd.track.operator import GROUP_KEYS
+    from vtcd.track.operator import STATION_KEYS
 
     out = {}
     for table in cfg.random:
         where = f'[random."{table.key}"]'
-        if table.key not in GROUP_KEYS:
+        if table.key not in STATION_KEYS:
             raise ParameterError(f"{where}: a run can make only pad and CAM keys random "
-                                 f"({', '.join(GROUP_KEYS)})")
+                                 f"({', '.join(STATION_KEYS)})")
         mean = table.mean if table.mean is not None else track[table.key]
         if callable(mean) or np.ndim(mean) != 0:
             raise ParameterError(f"{where}: the track gives {table.key} per pad, so the mean "
