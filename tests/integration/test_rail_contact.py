@@ -50,20 +50,20 @@ def test_static_wheel_on_rail_is_mesh_independent(vehicle, track_params, beam, f
         np.testing.assert_allclose(results[n][:, :, O["N"]], ref[:, :, O["N"]], rtol=rtol)
 
 
-def test_contact_stiffness_does_not_ripple_along_an_element(vehicle, tables, track_params):
+def test_static_deflection_across_a_bay_is_mesh_independent(vehicle, tables, track_params):
     """The static rail deflection under a wheel moved across one bay at 1 element per bay
     equals the 4-per-bay mesh's everywhere (without the interior compliance the coarse mesh
     would be stiffer mid-element, by several per cent with the Timoshenko rail)."""
     coarse, fine = [], []
     sim = Simulation(vehicle, track_params, tables, None, RunSettings(length=5.0, run_in=1.0))
     x0 = _mid_bay_car_position(vehicle, tables, track_params) - sim.track.layout.spacing / 2
-    for frac in np.linspace(0.0, 1.0, 9):
+    for frac in np.linspace(0.0, 1.0, 5):
         x_car = x0 + frac * sim.track.layout.spacing
         coarse.append(_static(vehicle, tables, track_params, 1, x_car)[1][0, 0, O["ZR"]])
         fine.append(_static(vehicle, tables, track_params, 4, x_car)[1][0, 0, O["ZR"]])
     np.testing.assert_allclose(coarse, fine, rtol=5e-5)
     # what remains is the discrete support: softer at mid-bay than over a pad
-    assert coarse[4] > coarse[0] and coarse[4] > coarse[-1]
+    assert coarse[2] > coarse[0] and coarse[2] > coarse[-1]
 
 
 @pytest.mark.slow

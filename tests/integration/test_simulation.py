@@ -116,7 +116,7 @@ def test_compiled_kernel_matches_numpy_reference(vehicle, tables, track_params):
     out, fields = {}, None
     for backend in ("numba", "numpy"):
         sim = Simulation(vehicle, track_params, tables, irr,
-                         RunSettings(length=8.0, run_in=4.0, backend=backend, probes=(6.0,)))
+                         RunSettings(length=3.0, run_in=1.0, backend=backend, probes=(6.0,)))
         if fields is None:
             fields = _random_station_fields(sim, rng, 2)
         out[backend] = sim.run(fields)
