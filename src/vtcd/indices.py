@@ -57,6 +57,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
+from vtcd.coupled.variables import VARIABLES
 from vtcd.errors import VtcdError
 
 # --- constants -----------------------------------------------------------------------------
@@ -296,8 +297,11 @@ def prudhomme_limit(P0, alpha: float = 1.0):
 
 # --- summary of a result Dataset -------------------------------------------------------------
 
-FORCE_Z, FORCE_Y = "wheel_rail_force_z", "wheel_rail_force_y"
-ACC_VARIABLES = {"carbody_acceleration_z": "vertical", "carbody_acceleration_y": "lateral"}
+# the recorded variables the summary reads (names and sign conventions: vtcd.coupled.variables)
+FORCE_Z = VARIABLES["wheel_rail_force_z"].name
+FORCE_Y = VARIABLES["wheel_rail_force_y"].name
+ACC_VARIABLES = {VARIABLES["carbody_acceleration_z"].name: "vertical",
+                 VARIABLES["carbody_acceleration_y"].name: "lateral"}
 
 
 def summary_table(ds, *, static_wheel_load=None, vehicle: str = "passenger",
