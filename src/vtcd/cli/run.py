@@ -43,6 +43,9 @@ def group(config, output, assignments, plot_dir, overwrite, quiet, measured_csv)
     built = build(config, list(assignments))
     ds = built.run(progress=not quiet)
     write_dataset(ds, output)
+    from vtcd.coupled.results import raise_if_diverged
+
+    raise_if_diverged(ds, str(output))
     if measured_csv is not None:
         from vtcd.estimation.measured import export_measured
 

@@ -74,6 +74,8 @@ class LineConfig:
                          doc="cyclic moving window, or the whole line in memory")
     window_slabs: int = count(8, 4, 60, doc="slabs in the cyclic window "
                               "(benchmarks/window_convergence.py)")
+    rail_elements_per_bay: int = count(2, 1, 16, doc="rail beam elements per pad spacing "
+                                       "(benchmarks/rail_contact_convergence.py)")
 
 
 @dataclass(frozen=True)

@@ -1,4 +1,5 @@
-"""Recording a run and turning it into a self-describing xarray Dataset (DESIGN.md section 7).
+"""Recording a run and turning it into a self-describing xarray Dataset (the variables, units
+and sign conventions: ``vtcd.coupled.variables``).
 
 The caller chooses what is kept: responses under the wheels every ``record_every`` steps and
 rail/slab responses at fixed probe positions along the line; never every DOF at every step.
@@ -10,26 +11,38 @@ import numpy as np
 import xarray as xr
 
 from vtcd import __version__
-from vtcd.coupled.system import O
+from vtcd.coupled.variables import O, PROBES, VARIABLES, Variable
+from vtcd.errors import ModelError
+from vtcd.indices import derailment_coefficient, wheel_unloading_rate, wheelset_lateral_force
 from vtcd.track.layout import SIDES
 
 RUN_OK, RUN_DIVERGED = 0, 1
 
 
-def _var(dims, data, units, long_name):
-    return (dims, np.asarray(data, dtype=np.float32 if np.ndim(data) > 2 else float),
-            {"units": units, "long_name": long_name})
+def _var(variable: Variable, lead: tuple[str, ...], data):
+    """(dims, values, attrs) of a recorded variable: time series as float32, the rest float
+    (run_status as int32)."""
+    if variable.name == "run_status":
+        values = np.asarray(data, dtype=np.int32)
+    else:
+        values = np.asarray(data, dtype=np.float32 if np.ndim(data) > 2 else float)
+    return (lead + variable.dims, values, variable.attrs())
+
+
+def _plain_var(dims, data, units, long_name):
+    return (dims, np.asarray(data, dtype=float), {"units": units, "long_name": long_name})
 
 
 class Recorder:
-    def __init__(self, sim, n_samples: int, line_groups):
+    def __init__(self, sim, n_samples: int, line_stations):
         self.sim = sim
         self.S = n_samples
-        self.line_groups = line_groups
+        self.line_stations = line_stations
         self.rows: dict[str, list] = {}
         self.t: list[float] = []
         self.status = np.zeros(n_samples, dtype=np.int32)
         self.diverged_at = np.full(n_samples, np.nan)
+        self.diverged_x = np.full(n_samples, np.nan)
         veh = sim.vehicle
         self.positions = np.array([veh.body("bogie1").position[0], 0.0,
                                    veh.body("bogie2").position[0]])
@@ -65,19 +78,19 @@ class Recorder:
         x = self.probes - x_w0
         return bool(np.any((x >= self._probe_lo - 1.0) & (x <= self._probe_hi + 1.0)))
 
-    def record_probes(self, X, V, A, groups, x_w0, count: int = 1):
+    def record_probes(self, X, V, A, stations, x_w0, count: int = 1):
         """Probe responses of the current state, or NaN rows while no probe is in the window."""
         if not self.probes.size:
             return
         if count == 1 and self.probes_inside(x_w0):
-            self._record_probes(X, V, A, groups, x_w0)
+            self._record_probes(X, V, A, stations, x_w0)
             return
         nan = np.full((self.probes.size, 2, self.S), np.nan)
         for _ in range(count):
             for k in ("rz", "ry", "raz", "ray", "sz", "saz", "pf"):
                 self._add("probe_" + k, nan)
 
-    def _record_probes(self, X, V, A, groups, x_w0):
+    def _record_probes(self, X, V, A, stations, x_w0):
         sysm, op = self.sim.system, self.sim.op
         lay = self.sim.track.layout
         n_p = self.probes.size
@@ -86,100 +99,99 @@ class Recorder:
         for i, xp in enumerate(self.probes - x_w0):
             if not (op.rail_x0 <= xp <= lay.rail_x[-1]):
                 continue  # this probe is outside the window at this record
-            Nw, dz, dy = sysm.rail_interp(xp)
+            Nz, Ny, _, dz, dy = sysm.rail_interp(xp)
             pad = int(np.argmin(np.abs(lay.pad_x - xp)))
             for side in (0, 1):
-                vals["rz"][i, side] = Nw @ X[dz[side]]
-                vals["ry"][i, side] = Nw @ X[dy[side]]
-                vals["raz"][i, side] = Nw @ A[dz[side]]
-                vals["ray"][i, side] = Nw @ A[dy[side]]
+                vals["rz"][i, side] = Nz[side] @ X[dz[side]]
+                vals["ry"][i, side] = Ny[side] @ X[dy[side]]
+                vals["raz"][i, side] = Nz[side] @ A[dz[side]]
+                vals["ray"][i, side] = Ny[side] @ A[dy[side]]
                 seat = lay.pad_seat_dof(side, 0)[pad]
                 rail = lay.rail_dof(lay.pad_rail_node[pad], side, "w")
                 vals["sz"][i, side] = X[seat]
                 vals["saz"][i, side] = A[seat]
                 g = 2 * pad + side
-                vals["pf"][i, side] = (groups["pad.stiffness_z"][g] * (X[rail] - X[seat])
-                                       + groups["pad.damping_z"][g] * (V[rail] - V[seat]))
+                vals["pf"][i, side] = (stations["pad.stiffness_z"][g] * (X[rail] - X[seat])
+                                       + stations["pad.damping_z"][g] * (V[rail] - V[seat]))
         for k, v in vals.items():
             self._add("probe_" + k, v)
 
-    def diverged(self, t):
-        bad = ~np.all(np.isfinite(np.nan_to_num(self.rows["P"][-1], nan=np.inf)), axis=(0, 1)) \
-            if self.rows.get("P") else np.ones(self.S, bool)
-        self.status[bad] = RUN_DIVERGED
-        self.diverged_at[bad] = t
+    def diverged(self, bad, t_end: float, x_end: float):
+        """Mark the samples ``bad`` (S,) whose state went non-finite by time ``t_end`` with the
+        car at user line position ``x_end``: when and where is the first record with a
+        non-finite wheel-rail force, or (none yet) the end of the steps just taken."""
+        new = np.asarray(bad) & (self.status == RUN_OK)
+        P = np.stack(self.rows["P"]) if self.rows.get("P") else np.zeros((0, 4, 2, self.S))
+        finite = np.all(np.isfinite(P), axis=(1, 2))  # (records, S)
+        x0 = self.sim.x_origin
+        for j in np.flatnonzero(new):
+            first = np.flatnonzero(~finite[:, j])
+            if first.size:
+                self.diverged_at[j] = self.t[first[0]]
+                self.diverged_x[j] = float(self.rows["x"][first[0]][j]) - x0
+            else:
+                self.diverged_at[j], self.diverged_x[j] = t_end, x_end
+            self.status[j] = RUN_DIVERGED
+
+    def _empty_rows(self) -> dict[str, np.ndarray]:
+        """Zero-record arrays of every recorded row (a run that diverged before its first
+        record still gives a Dataset)."""
+        S, n_p = self.S, self.probes.size
+        shapes = {**{k: (4, 2) for k in ("P", "Q", "N", "ZR", "YR", "FX", "AZR", "AYR")},
+                  "ACZ": (3,), "ACY": (3,), "YW": (4,), "x": ()}
+        if n_p:
+            shapes.update({"probe_" + k: (n_p, 2) for k in
+                           ("rz", "ry", "raz", "ray", "sz", "saz", "pf")})
+        return {k: np.zeros((0,) + v + (S,)) for k, v in shapes.items()}
 
     # ------------------------------------------------------------------ dataset
     def dataset(self, sample_ids=None) -> xr.Dataset:
         sim = self.sim
         s = sim.settings
         t = np.asarray(self.t)
-        st = {k: np.stack(v, axis=0) for k, v in self.rows.items()}  # (time, ..., S)
+        st = self._empty_rows()
+        st.update({k: np.stack(v, axis=0) for k, v in self.rows.items()})  # (time, ..., S)
 
         def per_sample(a):
             return np.moveaxis(a, -1, 0)  # (S, time, ...)
 
-        wheels = ("sample", "time", "wheelset", "side")
         P, Q = per_sample(st["P"]), per_sample(st["Q"])
-        static = P.mean(axis=1, keepdims=True) if t.size else P
-        data = {
-            "wheel_rail_force_z": _var(wheels, P, "N", "wheel-rail vertical force (compression)"),
-            "wheel_rail_force_y": _var(wheels, Q, "N",
-                                       "wheel-rail lateral force on the rail, towards the field side"),
-            "normal_force": _var(wheels, per_sample(st["N"]), "N", "wheel-rail normal force"),
-            "creep_force_x": _var(wheels, per_sample(st["FX"]), "N",
-                                  "longitudinal creep force on the wheel"),
-            "rail_displacement_z": _var(wheels, per_sample(st["ZR"]), "m",
-                                        "rail vertical displacement under the wheel (down)"),
-            "rail_displacement_y": _var(wheels, per_sample(st["YR"]), "m",
-                                        "rail lateral displacement under the wheel (right)"),
-            "rail_acceleration_z": _var(wheels, per_sample(st["AZR"]), "m/s^2",
-                                        "rail vertical acceleration under the wheel"),
-            "rail_acceleration_y": _var(wheels, per_sample(st["AYR"]), "m/s^2",
-                                        "rail lateral acceleration under the wheel"),
-            "derailment_coefficient": _var(wheels, np.where(P > 0, Q / np.where(P > 0, P, 1), np.nan),
-                                           "1", "derailment coefficient Q/P"),
-            "wheel_unloading_rate": _var(wheels, (static - P) / static, "1",
-                                         "wheel unloading rate (P_static - P) / P_static"),
-            "wheelset_lateral_force": _var(("sample", "time", "wheelset"),
-                                           per_sample(_track_frame_lateral(st["Q"])), "N",
-                                           "wheelset (track-shifting) lateral force, right positive"),
-            "wheelset_displacement_y": _var(("sample", "time", "wheelset"), per_sample(st["YW"]),
-                                            "m", "wheelset lateral displacement"),
-            "carbody_acceleration_z": _var(("sample", "time", "position"), per_sample(st["ACZ"]),
-                                           "m/s^2", "car-body vertical acceleration"),
-            "carbody_acceleration_y": _var(("sample", "time", "position"), per_sample(st["ACY"]),
-                                           "m/s^2", "car-body lateral acceleration"),
-            "vehicle_position": _var(("sample", "time"), per_sample(st["x"]), "m",
-                                     "car-body centre position along the line"),
-            "run_status": (("sample",), self.status,
-                           {"long_name": "run status (0 ok, 1 diverged)", "units": "1"}),
-            "static_wheel_load": _var(("sample", "wheelset", "side"), static[:, 0], "N",
-                                      "mean wheel load over the record"),
+        mean_load = P.mean(axis=1, keepdims=True) if t.size else np.full(
+            P.shape[:1] + (1,) + P.shape[2:], np.nan)
+        series = {
+            "wheel_rail_force_z": P, "wheel_rail_force_y": Q,
+            "normal_force": per_sample(st["N"]), "creep_force_x": per_sample(st["FX"]),
+            "rail_displacement_z": per_sample(st["ZR"]),
+            "rail_displacement_y": per_sample(st["YR"]),
+            "rail_acceleration_z": per_sample(st["AZR"]),
+            "rail_acceleration_y": per_sample(st["AYR"]),
+            "derailment_coefficient": derailment_coefficient(Q, P, absolute=False),
+            "wheel_unloading_rate": wheel_unloading_rate(P, mean_load, invalid="nan"),
+            "wheelset_lateral_force": wheelset_lateral_force(Q[..., 0], Q[..., 1]),
+            "wheelset_displacement_y": per_sample(st["YW"]),
+            "carbody_acceleration_z": per_sample(st["ACZ"]),
+            "carbody_acceleration_y": per_sample(st["ACY"]),
+            "vehicle_position": per_sample(st["x"]),
         }
         if self.probes.size:
-            probe_dims = ("sample", "time", "probe", "side")
-            names = {"rz": ("rail_displacement_z", "m", "rail vertical displacement"),
-                     "ry": ("rail_displacement_y", "m", "rail lateral displacement"),
-                     "raz": ("rail_acceleration_z", "m/s^2", "rail vertical acceleration"),
-                     "ray": ("rail_acceleration_y", "m/s^2", "rail lateral acceleration"),
-                     "sz": ("slab_displacement_z", "m", "slab vertical displacement at the seat"),
-                     "saz": ("slab_acceleration_z", "m/s^2", "slab vertical acceleration"),
-                     "pf": ("pad_force_z", "N", "rail pad vertical force")}
-            for key, (name, unit, long) in names.items():
-                data["probe_" + name] = _var(probe_dims, per_sample(st["probe_" + key]), unit,
-                                             long + " at the probe")
+            series.update({v.name: per_sample(st["probe_" + key]) for key, v in PROBES.items()})
+        data = {name: _var(VARIABLES[name], ("sample", "time"), values)
+                for name, values in series.items()}
+        per_run = {"run_status": self.status, "diverged_time": self.diverged_at,
+                   "diverged_position": self.diverged_x, "static_wheel_load": mean_load[:, 0]}
+        for name, values in per_run.items():
+            data[name] = _var(VARIABLES[name], ("sample",), values)
         n_pads = sim.n_line_pads
         for key, var in (("pad.stiffness_z", "pad_stiffness_z"), ("pad.stiffness_y",
                                                                   "pad_stiffness_y"),
                          ("cam.stiffness_z", "cam_stiffness_z")):
-            vals = self.line_groups[key].T.reshape(self.S, n_pads, 2)
+            vals = self.line_stations[key].T.reshape(self.S, n_pads, 2)
             if np.allclose(vals[:, :, 0], vals[:, :, 1]):
-                data[var] = _var(("sample", "pad"), vals[:, :, 0], sim.params.spec(key).unit,
-                                 f"{key} used, per pad")
+                data[var] = _plain_var(("sample", "pad"), vals[:, :, 0],
+                                       sim.params.spec(key).unit, f"{key} used, per pad")
             else:
-                data[var] = _var(("sample", "pad", "side"), vals, sim.params.spec(key).unit,
-                                 f"{key} used, per pad and rail")
+                data[var] = _plain_var(("sample", "pad", "side"), vals,
+                                       sim.params.spec(key).unit, f"{key} used, per pad and rail")
         coords = {
             "time": ("time", t, {"units": "s", "long_name": "time"}),
             "wheelset": ("wheelset", np.arange(1, 5)),
@@ -201,7 +213,34 @@ class Recorder:
         return xr.Dataset(data, coords=coords, attrs=attrs)
 
 
-def _track_frame_lateral(Q):
-    """Wheelset lateral force H = sum of the rail lateral forces in the track frame (y right):
-    the left rail's field side is -y, the right rail's +y."""
-    return -Q[:, :, 0] + Q[:, :, 1]
+class RunDiverged(ModelError):
+    """A run whose response went non-finite; its partial result is kept, marked diverged."""
+
+
+def divergence_message(ds, dt_hint: bool = True) -> str | None:
+    """One line saying which samples diverged, when and where (None if all stayed finite)."""
+    status = np.atleast_1d(np.asarray(ds["run_status"].values))
+    bad = np.flatnonzero(status == RUN_DIVERGED)
+    if not bad.size:
+        return None
+    t = np.atleast_1d(ds["diverged_time"].values)
+    x = np.atleast_1d(ds["diverged_position"].values)
+    j = bad[int(np.nanargmin(np.where(np.isfinite(t[bad]), t[bad], np.inf)))] \
+        if np.any(np.isfinite(t[bad])) else bad[0]
+    which = "" if status.size == 1 else f" (sample {j}; {bad.size} of {status.size} diverged)"
+    msg = (f"the simulation diverged (non-finite response) at t = {t[j]:.6g} s with the car "
+           f"body at x = {x[j]:.6g} m{which}")
+    if dt_hint and "dt_s" in ds.attrs:
+        bound = " at least" if ds.attrs.get("stability_limit_is_bound", 0) else ""
+        msg += (f"; dt = {ds.attrs['dt_s']:.6g} s (stability limit{bound} "
+                f"{ds.attrs.get('stability_limit_dt_s', float('nan')):.6g} s)")
+    return msg
+
+
+def raise_if_diverged(ds, where: str = "") -> None:
+    """Raise ``RunDiverged`` naming when and where the run diverged; ``where`` says where the
+    partial result was kept."""
+    msg = divergence_message(ds)
+    if msg is not None:
+        kept = f"; the partial result is in {where}, marked run_status = 1" if where else ""
+        raise RunDiverged(msg + kept)
