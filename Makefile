@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 OUT ?= results/demo
 
-.PHONY: demo test test-slow bench clean reliability
+.PHONY: demo test test-fast test-slow bench clean reliability
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -16,7 +16,12 @@ $(STAMP): pyproject.toml
 demo: $(STAMP)
 	$(BIN)/vtcd demo --out $(OUT)
 
+# The whole suite but the slow checks: unit, CLI and integration tests (what CI runs).
 test: $(STAMP)
+	$(BIN)/python -m pytest -q -m 'not slow'
+
+# The quick default suite (`pytest` alone): no whole runs, worker pools or studies.
+test-fast: $(STAMP)
 	$(BIN)/python -m pytest -q
 
 test-slow: $(STAMP)
