@@ -6,4 +6,5 @@
   stiffness on the responses (Figures 6-11): cases, responses, statistics;
   :mod:`vtcd.studies.section41_run` runs its ensembles and writes its figures and summaries
   (``vtcd study``).
+* :mod:`vtcd.studies.section42` -- Section 4.2: the track-status estimation example.
 """
