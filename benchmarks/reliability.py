@@ -1,6 +1,6 @@
 """Faults and bad inputs tried as a user would, and what happened: writes docs/reliability.md.
 
-    make reliability            # or: python benchmarks/reliability.py; about 2.5 min on 2 cores
+    make reliability            # or: python benchmarks/reliability.py; about 5 min on 2 cores
 
 Every case runs the ``vtcd`` command in a fresh process (``python -m vtcd``) on small
 problems (a static ensemble of a two-slab track, a 2 m smooth run) in a temporary folder, and
@@ -188,12 +188,15 @@ def busy_store(flag: str):
     def run(s: Stores) -> Outcome:
         store = s.root / f"busy{flag}.zarr"
         slow = _slow_driver(s.root)
-        first = subprocess.Popen([sys.executable, str(slow), str(store), "0.3"],
+        first = subprocess.Popen([sys.executable, str(slow), str(store), "2.0"],
                                  stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         first.stdout.readline()
         _wait_for(lambda: (store / ".zmetadata").exists())
         second = s.ensemble(store, flag)
+        overlapped = first.poll() is None  # the first was still writing when the second ended
         rc = first.wait(timeout=300)
+        if not overlapped:
+            return Outcome("not exercised: the first run ended before the second started", False)
         intact = rc == 0 and same_store(s.reference, store)
         out = one_line_error(second, "in use by process")
         return Outcome(f"{out.observed}; first run: exit {rc}, "
@@ -254,7 +257,7 @@ def foreign_lock(s: Stores) -> Outcome:
 
 def replaced_store(s: Stores) -> Outcome:
     store = s.root / "replaced.zarr"
-    first = subprocess.Popen([sys.executable, str(_slow_driver(s.root)), str(store), "0.5"],
+    first = subprocess.Popen([sys.executable, str(_slow_driver(s.root)), str(store), "1.5"],
                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     first.stdout.readline()
     _wait_for(lambda: (store / ".zmetadata").exists())
@@ -273,9 +276,9 @@ def kill_and_resume(s: Stores) -> Outcome:
     rng = np.random.default_rng(20261215)
     slow = _slow_driver(s.root)
     same = killed = 0
-    for k, delay in enumerate(rng.uniform(0.0, 2.5, 5)):
+    for k, delay in enumerate(rng.uniform(0.0, 2.0, 5)):
         store = s.root / f"killed{k}.zarr"
-        p = subprocess.Popen([sys.executable, str(slow), str(store), "0.1"],
+        p = subprocess.Popen([sys.executable, str(slow), str(store), "0.4"],
                              stdout=subprocess.PIPE, text=True)
         p.stdout.readline()
         time.sleep(delay)
@@ -303,6 +306,60 @@ def broken_array_metadata(s: Stores) -> Outcome:
     (store / "run_status" / ".zarray").write_text("{")
     return one_line_error(s.ensemble(store, "--resume", "--repair"), "run_status/.zarray",
                           "cannot be repaired")
+
+
+def kill_with_workers(s: Stores) -> Outcome:
+    """SIGKILL of `vtcd ensemble --workers 2` (the writer; its spawned workers lose their
+    parent) at three random moments, then --resume."""
+    rng = np.random.default_rng(7)
+    same = killed = left = 0
+    for k, delay in enumerate(rng.uniform(2.0, 6.0, 3)):
+        store = s.root / f"killed-pool{k}.zarr"
+        args = [sys.executable, "-m", "vtcd", "ensemble", s.config, *STATIC, "-n", 4 * N,
+                "--seed", SEED, "--batch", BATCH, "--workers", 2, "-o", store]
+        p = subprocess.Popen(list(map(str, args)), cwd=s.root, stdout=subprocess.DEVNULL,
+                             stderr=subprocess.DEVNULL)
+        time.sleep(delay)
+        workers = _spawned_children(p.pid)
+        p.send_signal(signal.SIGKILL)
+        killed += p.wait() == -signal.SIGKILL
+        deadline = time.time() + 60
+        while any(_alive(w) for w in workers) and time.time() < deadline:
+            time.sleep(0.2)
+        left += sum(_alive(w) for w in workers)
+        full = s.root / f"uninterrupted-pool{k}.zarr"
+        if k == 0:
+            vtcd("ensemble", s.config, *STATIC, "-n", 4 * N, "--seed", SEED, "--batch", BATCH,
+                 "-o", full, cwd=s.root)
+            reference = full
+        args = ["-n", 4 * N, "--seed", SEED, "--batch", BATCH, "-o", store]
+        res = vtcd("ensemble", s.config, *STATIC, *args, *(["--resume"] if store.exists()
+                                                             else []), cwd=s.root)
+        same += res.returncode == 0 and same_store(reference, store)
+    return Outcome(f"{killed} of 3 killed mid-run; {left} worker processes outlived their "
+                   f"writer by a minute; {same} of 3 resumed stores identical to the "
+                   "uninterrupted one", same == 3 and killed >= 2 and left == 0)
+
+
+def _spawned_children(pid: int) -> list[int]:
+    """The multiprocessing workers whose parent is `pid` (Linux /proc; [] elsewhere)."""
+    out = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            ppid = int(stat.read_text().rsplit(")", 1)[1].split()[1])
+            cmd = (stat.parent / "cmdline").read_bytes()
+        except (OSError, ValueError, IndexError):
+            continue
+        if ppid == pid and b"spawn_main" in cmd:
+            out.append(int(stat.parent.name))
+    return out
+
+
+def _alive(pid: int) -> bool:
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
 
 
 def output_is_a_file(s: Stores) -> Outcome:
@@ -359,6 +416,9 @@ ENSEMBLE = [
          "with exit != 0; the other store is left as it was", replaced_store),
     Case("kill", "SIGKILL at 5 random moments, then --resume", "every resumed store equals "
          "the uninterrupted one, bit for bit", kill_and_resume),
+    Case("kill", "SIGKILL of `vtcd ensemble --workers 2` at 3 random moments, then --resume",
+         "no worker left behind; every resumed store equals the uninterrupted one",
+         kill_with_workers),
     Case("inputs", "-o names an existing regular file", "usage error naming it",
          output_is_a_file),
     Case("inputs", "--resume on a store of another layout version", "one-line error",
@@ -439,7 +499,7 @@ def report(rows) -> str:
     import vtcd
 
     n_ok = sum(o.ok for _, o, _ in rows)
-    when = dt.datetime.now(dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
+    when = dt.datetime.now(dt.UTC).strftime("%Y-%m-%d %H:%M UTC")
     lines = [
         "# Reliability: faults and bad inputs tried, and what happened",
         "",

@@ -35,6 +35,9 @@ from vtcd.errors import VtcdError
 FIELDS = ("ROLL", "VERT", "ANGLE", "RADIUS", "YC", "GH", "A1", "B1", "C11", "C22", "C23", "C33",
           "COS", "SIN")
 F = {name: i for i, name in enumerate(FIELDS)}
+# named columns for the compiled kernel (numba freezes module-level integers as constants)
+(T_ROLL, T_VERT, T_ANGLE, T_RADIUS, T_YC, T_GH, T_A1, T_B1, T_C11, T_C22, T_C23, T_C33, T_COS,
+ T_SIN) = range(len(FIELDS))
 
 
 @dataclass(frozen=True)
@@ -66,7 +69,7 @@ class WheelRailTables:
         """Table values of one side at relative displacement(s) d (linear, clamped)."""
         d = np.asarray(d, dtype=float)
         n = self.data.shape[2]
-        t = np.clip((d - self.d0) / self.dd, 0.0, n - 1 - 1e-12)
+        t = np.clip(np.nan_to_num((d - self.d0) / self.dd, nan=0.0), 0.0, n - 1 - 1e-12)
         k = t.astype(int)
         w = t - k
         return self.data[side][:, k] * (1 - w) + self.data[side][:, k + 1] * w

@@ -24,9 +24,9 @@ from vtcd.errors import ModelError
 from vtcd.coupled.integrators import Zhai, check_dt, stable_dt
 from vtcd.params import ParameterSet
 from vtcd.coupled.system import O, OUT, CoupledSystem, RailIrregularity
-from vtcd.track import SlabTrack, TrackLayout
+from vtcd.track import SlabTrack, TrackLayout, TrackMesh
 from vtcd.track.fields import FieldResolver
-from vtcd.track.operator import GROUP_KEYS, TrackOperator
+from vtcd.track.operator import STATION_KEYS, TrackOperator
 from vtcd.vehicle.model import Vehicle
 
 
@@ -38,6 +38,7 @@ class RunSettings:
     run_in: float = 30.0              # m run before recording starts
     window: str = "cyclic"            # "cyclic" or "full"
     window_slabs: int = 8             # 52 m; see benchmarks/window_convergence.py
+    rail_elements_per_bay: int = 2    # rail beam elements per pad spacing (track mesh)
     record_every: int = 10            # keep every n-th step
     probes: tuple[float, ...] = ()    # line positions (m) for rail / slab responses
     backend: str = "numba"            # "numba" (compiled) or "numpy" (reference)
@@ -53,6 +54,10 @@ class RunSettings:
             raise ModelError(f"window = {self.window!r}; use 'cyclic' or 'full'")
         if not 4 <= self.window_slabs <= 60:
             raise ModelError(f"window_slabs = {self.window_slabs}; use 4 to 60 slabs")
+        if not (isinstance(self.rail_elements_per_bay, int)
+                and 1 <= self.rail_elements_per_bay <= 16):
+            raise ModelError(f"rail_elements_per_bay = {self.rail_elements_per_bay!r}; give an "
+                             "integer from 1 to 16")
         if not (isinstance(self.record_every, int) and self.record_every >= 1):
             raise ModelError(f"record_every = {self.record_every!r}; give a positive integer")
         if self.backend not in ("numba", "numpy"):
@@ -78,7 +83,8 @@ class Simulation:
         self.x_start = start_position(s.window_slabs, pitch)  # car centre at t = 0
         self.travel = s.run_in + s.length
         self.n_line_slabs = s.window_slabs + int(np.ceil(self.travel / pitch)) + 1
-        self.line_layout = TrackLayout(track_params, self.n_line_slabs)
+        mesh = TrackMesh(rail_elements_per_bay=s.rail_elements_per_bay)
+        self.line_layout = TrackLayout(track_params, self.n_line_slabs, mesh)
         # functions of position are given in the user's line coordinates: x = 0 where the
         # recording starts
         self.x_origin = self.x_start + s.run_in
@@ -88,7 +94,7 @@ class Simulation:
             n_window = s.window_slabs
         else:
             n_window = self.n_line_slabs
-        self.track = SlabTrack(track_params, n_window, x_origin=self.x_origin)
+        self.track = SlabTrack(track_params, n_window, mesh, x_origin=self.x_origin)
         self.op = TrackOperator(self.track)
         irr = irregularity if irregularity is not None else RailIrregularity.none(
             self.n_line_slabs * pitch)
@@ -99,12 +105,12 @@ class Simulation:
     # ------------------------------------------------------------------ fields
     def _check_uniform_for_cyclic(self):
         for key, value in self.params.values.items():
-            if key in GROUP_KEYS or key.startswith(("track.", "pad.spacing", "slab.length",
+            if key in STATION_KEYS or key.startswith(("track.", "pad.spacing", "slab.length",
                                                     "slab.width", "slab.gap", "rail.beam")):
                 continue
             if callable(value) or np.ndim(value) > 0:
                 raise ModelError(f"{key} varies along the line; with the cyclic window only pad "
-                                 f"and CAM keys may vary ({', '.join(GROUP_KEYS)}); run with "
+                                 f"and CAM keys may vary ({', '.join(STATION_KEYS)}); run with "
                                  "window = 'full' for a varying rail or slab")
 
     @property
@@ -115,18 +121,18 @@ class Simulation:
     def line_pad_x(self) -> np.ndarray:
         return self.line_layout.pad_x
 
-    def line_groups(self, fields: dict | None, n_samples: int) -> dict[str, np.ndarray]:
-        """Per-(pad, side) values along the whole line for every group key: (n_groups, S).
+    def line_stations(self, fields: dict | None, n_samples: int) -> dict[str, np.ndarray]:
+        """Per-(pad, side) values along the whole line for every station key: (n_stations, S).
 
         ``fields[key]`` overrides a key per sample: (S, n_pads) or (S, n_pads, 2) in SI."""
         out = {}
         fields = fields or {}
-        unknown = [k for k in fields if k not in GROUP_KEYS]
+        unknown = [k for k in fields if k not in STATION_KEYS]
         if unknown:
             raise ModelError(f"{', '.join(unknown)} cannot vary per sample; per-sample keys are "
-                             f"{', '.join(GROUP_KEYS)}")
+                             f"{', '.join(STATION_KEYS)}")
         n = self.n_line_pads
-        for key in GROUP_KEYS:
+        for key in STATION_KEYS:
             if key in fields:
                 arr = np.asarray(fields[key], dtype=float)
                 if arr.ndim == 2:
@@ -142,13 +148,13 @@ class Simulation:
                 out[key] = np.repeat(base[:, None], n_samples, axis=1)
         return out
 
-    def window_groups(self, line_groups, first_slab: int) -> dict[str, np.ndarray]:
+    def window_stations(self, line_stations, first_slab: int) -> dict[str, np.ndarray]:
         g0 = 2 * first_slab * self.line_layout.pads_per_slab
-        n = self.op.n_groups
-        return {k: np.ascontiguousarray(v[g0:g0 + n]) for k, v in line_groups.items()}
+        n = self.op.n_stations
+        return {k: np.ascontiguousarray(v[g0:g0 + n]) for k, v in line_stations.items()}
 
     # ------------------------------------------------------------------ statics
-    def static_state(self, groups: dict[str, np.ndarray], x_car: float, x_w0: float):
+    def static_state(self, stations: dict[str, np.ndarray], x_car: float, x_w0: float):
         """Static equilibrium under gravity with the nonlinear Hertz springs, per sample.
 
         Newton iterations on the vertical problem: track DOFs except the rails' and slabs'
@@ -157,7 +163,7 @@ class Simulation:
         their small transient dies out in the run-in (S1002 on a 1:40 rail has a contact jump
         near the centre, so a lateral static equilibrium need not exist)."""
         sysm, veh = self.system, self.vehicle
-        S = next(iter(groups.values())).shape[1]
+        S = next(iter(stations.values())).shape[1]
         X = np.zeros((sysm.n, S))
         keep = [i for i, name in enumerate(veh.names)
                 if name.split(".")[1] in ("z", "roll")
@@ -185,7 +191,7 @@ class Simulation:
             return K @ x - fc[:, 0] - sysm.f_ext, out
 
         for s in range(S):
-            gs = {k: v[:, s] for k, v in groups.items()}
+            gs = {k: v[:, s] for k, v in stations.items()}
             K = sp.block_diag([self.op.stiffness(gs), sp.csr_matrix(veh.K)]).tocsr()
             x = X[:, s].copy()
             R, out = residual(x, K)
@@ -215,7 +221,7 @@ class Simulation:
         sysm = self.system
         rows, cols, vals = [], [], []
         for w in range(4):
-            N, dz_dofs, _ = sysm.rail_interp(x_car + sysm.ws_x[w])
+            Nz, _, comp, dz_dofs, _ = sysm.rail_interp(x_car + sysm.ws_x[w])
             iz, iroll = sysm.ws_dofs[w][1], sysm.ws_dofs[w][2]
             for side in (0, 1):
                 o = out[w, side, :, 0]
@@ -224,10 +230,11 @@ class Simulation:
                 dn = max(o[O["DZ"]] * np.cos(ang), 0.0)
                 gh = row[TF["GH"]]
                 k = 1.5 * np.sqrt(dn) / gh**1.5 if dn > 0 else 1e6
+                k = 1.0 / (1.0 / k + comp[side] * np.cos(ang) ** 2)  # in series with the rail
                 k *= np.cos(ang) ** 2
                 yc = row[TF["YC"]]
                 dofs = np.r_[iz, iroll, dz_dofs[side]]
-                g = np.r_[1.0, yc, -N]
+                g = np.r_[1.0, yc, -Nz[side]]
                 rows.append(np.repeat(dofs, dofs.size))
                 cols.append(np.tile(dofs, dofs.size))
                 vals.append(k * np.outer(g, g).ravel())
@@ -235,18 +242,62 @@ class Simulation:
                              shape=(sysm.n, sysm.n))
 
     # ------------------------------------------------------------------ stability
-    def stable_dt(self, groups) -> float:
-        """Stability limit of the explicit step for the stiffest sample's pads."""
-        gmax = {k: v.max(axis=1)[: self.op.n_groups] for k, v in groups.items()}
-        K = self.op.stiffness({k: v for k, v in gmax.items()})
-        m = self.op.m_lumped
+    def stability_limit(self, line_stations, dt: float | None = None) -> tuple[float, int]:
+        """Stability limit (s) of the explicit step over every track window the run will see,
+        and the first line slab of the window that sets it.
+
+        Each window is taken at the largest value over the batch's samples of every pad and CAM
+        stiffness: the track's eigenvalues grow with each of them (the unit matrices are
+        positive semi-definite), so that window bounds every sample's. With ``dt``, one
+        eigenvalue problem first bounds all windows at once (each station at its largest value
+        over the windows); when dt is below that bound it is returned (window -1), else every
+        window is solved and the lowest limit returned."""
+        extra = self._contact_omega()
+        stiff = [k for k in STATION_KEYS if STATION_KEYS[k][1] == "K"]
+        firsts = self.window_firsts()
+        windows = [{k: v.max(axis=1) for k, v in self.window_stations(line_stations, f).items()}
+                   for f in firsts]
+        if dt is not None and len(windows) > 1:
+            bound = {k: np.max([w[k] for w in windows], axis=0) for k in windows[0]}
+            limit = stable_dt(self.op.stiffness(bound), self.op.m_lumped, extra_omega=extra)
+            if dt <= limit:
+                return limit, -1
+        best, at, seen = np.inf, 0, {}
+        for first, g in zip(firsts, windows):
+            key = b"".join(g[k].tobytes() for k in stiff)
+            if key not in seen:
+                seen[key] = stable_dt(self.op.stiffness(g), self.op.m_lumped, extra_omega=extra)
+            if seen[key] < best:
+                best, at = seen[key], first
+        return best, at
+
+    def stable_dt(self, line_stations) -> float:
+        """The stability limit (s) over every window of the run (see ``stability_limit``)."""
+        return self.stability_limit(line_stations)[0]
+
+    def _contact_omega(self) -> float:
+        """A wheel on its rail node through the linearised Hertz spring (rad/s)."""
         gh = float(self.tables.at(0, 0.0)[TF["GH"]])
         p = 3.0 * 7e4  # a generous wheel load for the Hertz tangent
         k_h = 1.5 * p ** (1 / 3) / gh
         m_node = self.params["rail.mass_per_length"] * self.op.rail_h / 2
         m_wheel = self.vehicle.body(self.vehicle.wheelsets[0]).mass / 2
-        extra = np.sqrt(k_h * (1 / m_node + 1 / m_wheel))
-        return stable_dt(K, m, extra_omega=extra)
+        return float(np.sqrt(k_h * (1 / m_node + 1 / m_wheel)))
+
+    def window_firsts(self) -> range:
+        """First line slab of each track window the run steps through (one for the full line):
+        the cyclic window shifts each time the car passes half the window plus a pitch."""
+        if self.settings.window != "cyclic":
+            return range(1)
+        s = self.settings
+        travel = self.n_steps * s.speed * s.dt
+        half_window = s.window_slabs * self.pitch / 2
+        shifts = int(np.floor((self.x_start + travel - half_window) / self.pitch + 1e-9))
+        return range(min(max(shifts, 0), self.n_line_slabs - s.window_slabs) + 1)
+
+    def window_origin(self, first_slab: int) -> float:
+        """User line coordinate (m, 0 where recording starts) of a window's first slab."""
+        return first_slab * self.pitch - self.x_origin
 
     # ------------------------------------------------------------------ time loop
     def run(self, fields: dict | None = None, n_samples: int | None = None,
@@ -261,11 +312,13 @@ class Simulation:
         t0 = time.perf_counter()
         s = self.settings
         S = _batch_size(fields, n_samples)
-        lg = self.line_groups(fields, S)
+        lg = self.line_stations(fields, S)
         self.system.partition({k: float(v.flat[0]) for k, v in lg.items() if np.all(v == v.flat[0])})
         first_slab = 0
-        gw = self.window_groups(lg, first_slab)
-        check_dt(s.dt, self.stable_dt(gw))
+        gw = self.window_stations(lg, first_slab)
+        limit, worst = self.stability_limit(lg, s.dt)
+        self.last_stability_limit = limit
+        check_dt(s.dt, limit, where=self._window_text(worst))
         sysm, n_t = self.system, self.system.n_t
         x_car, x_w0 = self.x_start, 0.0
         X = self.static_state(gw, x_car, x_w0)
@@ -314,19 +367,30 @@ class Simulation:
                 x_car -= self.pitch
                 x_w0 += self.pitch
                 first_slab += 1
-                gw = self.window_groups(lg, first_slab)
-            if not np.all(np.isfinite(X[n_t:])):
-                rec.diverged(n * s.dt)
+                gw = self.window_stations(lg, first_slab)
+            bad = ~np.all(np.isfinite(X), axis=0)
+            if np.any(bad & (rec.status == 0)):
+                rec.diverged(bad, n * s.dt, x_w0 + x_car - self.x_origin)
+            if np.all(bad):  # the samples that stay finite run on
                 break
             bar.advance(k)
         bar.close()
         t3 = time.perf_counter()
         ds = rec.dataset(sample_ids)
+        # the limit over every window, or (when the step is inside it) a lower bound of it
+        ds.attrs["stability_limit_dt_s"] = limit
+        ds.attrs["stability_limit_is_bound"] = int(worst < 0)
         clock["dataset"] = time.perf_counter() - t3
         clock["total"] = time.perf_counter() - t0
         clock["shifts"] = clock["total"] - sum(v for k, v in clock.items() if k != "total")
         self.last_timing = clock  # where the time went (s), for benchmarks
         return ds
+
+    def _window_text(self, first_slab: int) -> str:
+        if self.settings.window != "cyclic":
+            return "the full line at its stiffest sample's pads"
+        return (f"the {self.settings.window_slabs}-slab track window from line x = "
+                f"{self.window_origin(first_slab):.6g} m at its stiffest sample's pads")
 
     def _record_offsets(self, n: int, k: int) -> np.ndarray:
         """Record step numbers in (n, n + k]."""
@@ -374,7 +438,7 @@ class Simulation:
             if bufs is not None and m >= 0 and m % every == 0 and r < bufs[0].shape[0]:
                 bufs[0][r] = out
                 rail_under_wheels(X, A, x_car, sysm.ws_x, sysm.track.rail_x0, sysm.track.rail_h,
-                                  rail_dofs, np.ones(sysm.n), bufs[1][r])
+                                  rail_dofs, sysm.track.rail_phi, np.ones(sysm.n), bufs[1][r])
                 bufs[2][r, 0] = X[dofs]
                 bufs[2][r, 1] = A[dofs]
                 r += 1

@@ -22,8 +22,13 @@ import numpy as np
 import xarray as xr
 
 from vtcd.ensemble.spec import EnsembleSpec, FieldPoints, _indices, apply_config_assignments
-from vtcd.ensemble.status import (MESSAGE_CHARS, STATUS_NONFINITE, STATUS_SAMPLE_ERROR, _clip,
-                                  _one_line)
+from vtcd.ensemble.status import (
+    MESSAGE_CHARS,
+    STATUS_NONFINITE,
+    STATUS_SAMPLE_ERROR,
+    _clip,
+    _one_line,
+)
 from vtcd.errors import VtcdError
 
 __all__ = ["Runner", "batch_dataset", "StaticRunner", "DynamicRunner", "RUNNERS",
@@ -321,11 +326,11 @@ class DynamicRunner:
         return {"kind": self.kind, "config": self.config.to_toml()}
 
     def field_points(self, key: str) -> FieldPoints:
-        from vtcd.track.operator import GROUP_KEYS
+        from vtcd.track.operator import STATION_KEYS
 
-        if key not in GROUP_KEYS:
+        if key not in STATION_KEYS:
             raise VtcdError(f"the dynamic runner cannot make {key} random per sample: use a "
-                            f"pad or CAM key ({', '.join(GROUP_KEYS)})")
+                            f"pad or CAM key ({', '.join(STATION_KEYS)})")
         built = self._prepared()
         sim = built.simulation
         return FieldPoints(sim.n_line_pads, float(sim.params["pad.spacing"]), "pad", "x_pad",
