@@ -66,3 +66,12 @@ def test_errors_are_one_line(capsys, tmp_path):
     assert code == 2 and "did you mean pad.stiffness_z" in err
     with pytest.raises(Exception):
         main(["--traceback", "track", "static", "--set", "pad.stiffness_z=40"])
+
+
+def test_track_set_items_outside_the_track_section_are_warned_about(capsys, tmp_path):
+    args = ["track", "static", "--json", "--length", "20", "-o", str(tmp_path / "s.nc")]
+    code, out, err = run(capsys, *args, "--set", "run.speed=70", "--set", "pad.stiffness_z=5e7")
+    assert code == 0, err
+    assert err.count("warning:") == 1 and "--set run.speed=70" in err and "no effect" in err
+    code, _, err = run(capsys, *args, "--overwrite", "--set", "track.pad.stiffness_z=5e7")
+    assert code == 0 and "warning" not in err

@@ -40,10 +40,23 @@ def build_track(config, assignments, length, epb) -> tuple[SlabTrack, str]:
     if not 0 < length <= 10_000:
         raise ModelError(f"--length = {length:g} m; give a positive length up to 10000 m")
     cfg = as_config(config, list(assignments))
+    _warn_unused(as_config(config), assignments)
     params = cfg.track_parameters()
     track = SlabTrack(params, n_slabs_for_length(params, length),
                      TrackMesh(rail_elements_per_bay=epb))
     return track, dumps({"track": cfg.track.table()})
+
+
+def _warn_unused(base, assignments) -> None:
+    """Warn about ``--set`` items that change the configuration but not its [track] section,
+    which is all that the track analyses read."""
+    import warnings
+
+    for item in assignments:
+        changed = base.with_assignments([item])
+        if changed.track == base.track and changed != base:
+            warnings.warn(f"--set {item}: the track analyses read only the [track] section, "
+                          "so this item has no effect here", stacklevel=2)
 
 
 def default_position(track: SlabTrack, at: float | None) -> float:
