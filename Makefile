@@ -14,7 +14,7 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 demo: $(STAMP)
-	$(BIN)/vtcd demo --out $(OUT)
+	$(BIN)/vtcd demo --out $(OUT) --overwrite
 
 # The whole suite but the slow checks: unit, CLI and integration tests (what CI runs).
 test: $(STAMP)

@@ -137,3 +137,11 @@ def test_a_folder_that_refuses_new_files_is_refused_first(capsys, no_compute, na
     out = proc / ("x.csv" if "irregularity" in name else "x.nc")
     code, _, err = run(capsys, *COMMANDS[name], "-o", str(out))
     assert code == 2 and "cannot write into '/proc'" in err and err.count("\n") == 1
+
+
+def test_demo_keeps_existing_results_without_overwrite(capsys, tmp_path, no_compute):
+    (tmp_path / "track-modes.png").write_text("previous figure")
+    code, _, err = run(capsys, "demo", "--out", str(tmp_path), "--length", "10")
+    assert code == 2 and "track-modes.png' exists; pass --overwrite" in err
+    assert (tmp_path / "track-modes.png").read_text() == "previous figure"
+    assert [p.name for p in tmp_path.iterdir()] == ["track-modes.png"]

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from vtcd.cli.common import write_dataset
+from vtcd.cli.common import overwrite_option, write_dataset
 from vtcd.params import load_set
 from vtcd.track import SlabTrack, n_slabs_for_length
 from vtcd.track import analyses as an
@@ -17,13 +17,28 @@ from vtcd.track import analyses as an
               default=Path("results/demo"), show_default=True, help="Output folder.")
 @click.option("--length", type=float, default=500.0, show_default=True,
               help="Line length of the coupled run (m).")
-def group(out: Path, length: float):
+@overwrite_option
+def group(out: Path, length: float, overwrite: bool):
     """The paper's case on the built-in defaults (coupled run, 300 km/h, 500 m), then the
     static, receptance and modal analyses of the default slab track, with figures."""
+    from vtcd.config import as_config, check_output
+
+    as_config(None, [f"line.length={length}"])  # a bad length is refused before any output
+    for name in output_names():
+        check_output(out / name, (Path(name).suffix,), overwrite, "demo output")
     out.mkdir(parents=True, exist_ok=True)
     coupled_run(out, length)
     track_analyses(out)
     click.echo(f"results and figures in {out}/")
+
+
+def output_names() -> list[str]:
+    """The files the demo writes into its folder."""
+    from vtcd.plotting.runs import STANDARD_FIGURES
+
+    track = [f"track-{n}.{ext}" for n in ("static", "receptance-on-pad", "receptance-mid-span",
+                                         "modes") for ext in ("nc", "png")]
+    return ["run.nc", *STANDARD_FIGURES, *track]
 
 
 def coupled_run(out: Path, length: float):
