@@ -458,7 +458,9 @@ def _check_rail_shape(profile: Profile, path: Path, depth: float = 0.014) -> Non
                         "mirror.z = 1)")
     if min(ends) < z_top + depth:
         return  # the head's sides are not covered that deep
-    at_depth = lambda t: float(profile(t)) - z_top - depth  # noqa: E731
+    def at_depth(t: float) -> float:
+        return float(profile(t)) - z_top - depth
+
     centre = 0.5 * (brentq(at_depth, profile.y_min, y_top) + brentq(at_depth, y_top,
                                                                      profile.y_max))
     if y_top - centre < -0.004:  # an inclination of 1/40 puts the top 7 mm field-side of it
