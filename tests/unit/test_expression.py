@@ -119,3 +119,11 @@ def test_arbitrary_text_never_escapes_as_another_exception(text):
         expression("k", text)(X, Y)
     except ParameterError:
         pass
+
+
+@pytest.mark.parametrize("text", ["(x > 1) and 6e7 or 5e7", "x and 6e7", "6e7 | 5e7",
+                                  "not 6e7", "where((x > 1) & 2, 6e7, 5e7)", "~x"])
+def test_logical_operators_take_conditions_only(text):
+    # Python's `c and a or b` is a or b; elementwise it would silently give 0 or 1
+    with pytest.raises(ParameterError, match="combines conditions .* where\\(condition, a, b\\)"):
+        expression("k", text)

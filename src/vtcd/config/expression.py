@@ -120,6 +120,8 @@ def _compile(node: ast.AST, depth: int):
         return _constant(node.value)
     if isinstance(node, ast.Name):
         return _name(node.id)
+    if _is_logical(node):
+        _require_conditions(node)
     if isinstance(node, ast.BinOp) and type(node.op) in _BINARY:
         left, right = _compile(node.left, d), _compile(node.right, d)
         if isinstance(node.op, ast.Pow):
@@ -137,6 +139,34 @@ def _compile(node: ast.AST, depth: int):
     if isinstance(node, ast.Call):
         return _call(node, d)
     raise _Refused(f"{_describe(node)} is not allowed")
+
+
+_LOGICAL_BINARY = (ast.BitAnd, ast.BitOr)
+_LOGICAL_UNARY = (ast.Not, ast.Invert)
+
+
+def _is_logical(node: ast.AST) -> bool:
+    return (isinstance(node, ast.BoolOp)
+            or (isinstance(node, ast.BinOp) and isinstance(node.op, _LOGICAL_BINARY))
+            or (isinstance(node, ast.UnaryOp) and isinstance(node.op, _LOGICAL_UNARY)))
+
+
+def _require_conditions(node: ast.AST) -> None:
+    """and, or, not, & and | combine conditions (comparisons); on numbers they would give 0 or
+    1 where Python's `a and b or c` gives a or c."""
+    operands = (node.values if isinstance(node, ast.BoolOp) else
+                [node.left, node.right] if isinstance(node, ast.BinOp) else [node.operand])
+    for operand in operands:
+        if not (isinstance(operand, ast.Compare) or _is_logical(operand)):
+            raise _Refused(f"'{_logical_symbol(node)}' combines conditions such as x > 30, not "
+                           "numbers; for a value chosen by a condition write where(condition, "
+                           "a, b)")
+
+
+def _logical_symbol(node: ast.AST) -> str:
+    op = type(node.op)
+    return {ast.And: "and", ast.Or: "or", ast.BitAnd: "&", ast.BitOr: "|", ast.Not: "not",
+            ast.Invert: "~"}[op]
 
 
 def _constant(value):
