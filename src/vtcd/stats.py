@@ -267,6 +267,10 @@ def _pick_variable(data, variable):
     if variable not in data.data_vars:
         raise VtcdError(f"no variable {variable!r} in the data: choose one of "
                         f"{', '.join(map(str, names))}")
+    if not np.issubdtype(data[variable].dtype, np.number):
+        numeric = [n for n in names if np.issubdtype(data[n].dtype, np.number)]
+        raise VtcdError(f"{variable!r} holds {data[variable].dtype} values, not numbers: choose "
+                        f"a response such as {', '.join(map(str, numeric[:6]))}")
     return data, data[variable]
 
 

@@ -68,7 +68,7 @@ def _stored_toml(text: str) -> None:
               help="Local worker processes (1 = in this process; auto = one per core).")
 @click.option("--scheduler", "scheduler", default=None, metavar="ADDRESS",
               help="Run on a Dask distributed cluster, e.g. tcp://10.0.0.5:8786.")
-@click.option("--batch", "batch_size", type=int, default=None,
+@click.option("--batch", "batch_size", type=click.IntRange(min=1), default=None,
               help="Samples per batch (and per Zarr chunk) [default: 8, or the store's].")
 @click.option("--resume", is_flag=True,
               help="Complete an existing store: compute only the samples not yet run.")
@@ -107,6 +107,9 @@ def group(config, n_samples, seed, output, kind, workers, scheduler, batch_size,
     from vtcd.config import read_config
     from vtcd.ensemble import DynamicRunner, EnsembleSpec, make_runner, run_ensemble, store_info
 
+    if output.suffix.lower() != ".zarr":
+        raise click.BadParameter(f"{str(output)!r}: an ensemble is a Zarr store; give a name "
+                                 "ending in .zarr", param_hint="-o/--output")
     n_workers = _workers(str(workers))
     if scheduler is not None and n_workers != 1:
         raise click.BadParameter("give --workers or --scheduler, not both",

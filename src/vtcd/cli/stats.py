@@ -7,6 +7,7 @@ from pathlib import Path
 
 import click
 
+from vtcd.cli.common import overwrite_option
 from vtcd.errors import VtcdError
 
 
@@ -38,6 +39,12 @@ def _labels(stores, labels) -> list[str]:
     return stems if len(set(stems)) == len(stems) else [str(s) for s in stores]
 
 
+def _fraction(ctx, param, value):
+    if not 0.0 < value <= 1.0:  # also refuses NaN
+        raise click.BadParameter(f"{value!r}: give a fraction in (0, 1], e.g. 0.01")
+    return value
+
+
 @click.command("stats")
 @click.argument("stores", nargs=-1, required=True, type=click.Path(exists=True))
 @click.option("--var", "variables", multiple=True, required=True,
@@ -49,12 +56,14 @@ def _labels(stores, labels) -> list[str]:
               default="resubstitution", show_default=True, help="Entropy estimator (eq. 20).")
 @click.option("--bandwidth", default="scott", show_default=True,
               help="KDE bandwidth rule (scott, silverman) or a kernel std in the variable's unit.")
-@click.option("--rtol", type=float, default=0.01, show_default=True,
+@click.option("--rtol", type=float, default=0.01, show_default=True, callback=_fraction,
               help="Convergence: running mean entropy within rtol * |final value| from then on.")
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
 @click.option("--plot", "plot_path", type=click.Path(dir_okay=False),
               help="Write a PNG in the style of the paper's Figures 6-7.")
-def group(stores, variables, selects, labels, estimator, bandwidth, rtol, as_json, plot_path):
+@overwrite_option
+def group(stores, variables, selects, labels, estimator, bandwidth, rtol, as_json, plot_path,
+          overwrite):
     """Mean PDF, entropy and convergence of VARIABLE over the samples of each STORE.
 
     STORE is a Zarr store or a netCDF file with a `sample` dimension; several stores are
@@ -63,8 +72,11 @@ def group(stores, variables, selects, labels, estimator, bandwidth, rtol, as_jso
     stored unit (a differential entropy shifts by ln c when the unit changes by c), so the
     relative convergence test --rtol depends on that unit too.
     """
+    from vtcd.config import check_output
     from vtcd.stats import open_store, response_statistics, summarize
 
+    if plot_path:
+        check_output(plot_path, (".png",), overwrite, "figure")
     select = _parse_select(selects)
     bw = _bandwidth(bandwidth)
     names = _labels(stores, labels)
