@@ -124,11 +124,11 @@ def _family_loglik(kind, mean, cv, m, sd):
     return float(np.sum(np.log(np.maximum(p, 1e-300))))
 
 
-def family_weights(m, sd, mean, cv, n_eff_scale: float):
+def family_weights(m, sd, mean, cv, n_eff_scale: float, families=FAMILIES):
     """Composite log-likelihood per family at the estimated actual mean, maximised over the
     family's eq.-18 CV near the moment estimate; Akaike weights (one fitted parameter each)."""
     out = {}
-    for kind in FAMILIES:
+    for kind in families:
         c0 = cv_eq18_from_cv(kind, cv)
 
         def neg(c, kind=kind):
@@ -138,10 +138,10 @@ def family_weights(m, sd, mean, cv, n_eff_scale: float):
         res = optimize.minimize_scalar(neg, bounds=(0.5 * c0, min(1.5 * c0, 0.42)),
                                        method="bounded", options={"xatol": 1e-3 * c0})
         out[kind] = (-res.fun * n_eff_scale, mean / _mean_ratio(kind, res.x), float(res.x))
-    ll = np.array([out[k][0] for k in FAMILIES])
+    ll = np.array([out[k][0] for k in families])
     w = np.exp(ll - ll.max())
     w /= w.sum()
-    return {k: float(p) for k, p in zip(FAMILIES, w)}, out
+    return {k: float(p) for k, p in zip(families, w)}, out
 
 
 def _mean_ratio(kind: str, cv18: float) -> float:
@@ -208,7 +208,8 @@ def moment_draws(m, C, x, lc_grid, lc_weights, rng, n_draws):
     return mu, sigma, np.asarray(lc_grid)[picks], float(np.sqrt(point / wsum))
 
 
-def estimate_theta(k_map, cov_log, x, spacing: float, rng=None, n_draws: int = 4000) -> Theta:
+def estimate_theta(k_map, cov_log, x, spacing: float, rng=None, n_draws: int = 4000,
+                   families=FAMILIES) -> Theta:
     """theta from the map (N/m) and the covariance of ln k (delta method to N/m).
 
     The correlation length comes from the Gaussian hierarchical grid posterior; the mean and
@@ -235,7 +236,7 @@ def estimate_theta(k_map, cov_log, x, spacing: float, rng=None, n_draws: int = 4
     lc = float(lc_g[np.argmax(lc_marg)])
     n_eff_scale = 1.0 / max(1.0, lc / spacing)
     sd = np.sqrt(np.diag(C))
-    probs, _ = family_weights(k_map, sd, mean, cv, n_eff_scale)
+    probs, _ = family_weights(k_map, sd, mean, cv, n_eff_scale, families)
     family = max(probs, key=probs.get)
     cv18 = cv_eq18_from_cv(family, cv)
     marg = make_marginal(family, mean / _mean_ratio(family, cv18), cv18)

@@ -42,7 +42,7 @@ def _case(rng, n, cv, noise, family="normal", lc=0.0):
 def test_noise_is_deconvolved_from_the_spread():
     rng = np.random.default_rng(7)
     k, m, C, x = _case(rng, 400, 0.06, 0.06)
-    th = estimate_theta(m, C, x, 0.65)
+    th = estimate_theta(m, C, x, 0.65, families=("normal",))
     naive = m.std() / m.mean()
     assert naive > 1.2 * 0.06                 # sqrt(0.06^2 + 0.06^2) = 0.085: biased high
     # against this field's own spread: the sd of the estimate is then about 7 % (a 400-pad
@@ -72,7 +72,7 @@ def test_90_percent_intervals_cover_within_sampling_error(n_cases):
     hits = np.zeros(2)
     for _ in range(n_cases):
         _, m, C, x = _case(rng, 120, 0.12, 0.05)
-        th = estimate_theta(m, C, x, 0.65, rng=rng, n_draws=2000)
+        th = estimate_theta(m, C, x, 0.65, rng=rng, n_draws=2000, families=("normal",))
         hits += [th.mean_interval_90[0] < 4e7 < th.mean_interval_90[1],
                  th.cv_interval_90[0] < 0.12 < th.cv_interval_90[1]]
     cover = hits / n_cases
