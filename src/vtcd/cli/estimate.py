@@ -11,7 +11,7 @@ from pathlib import Path
 
 import click
 
-from vtcd.cli.common import set_option
+from vtcd.cli.common import overwrite_option, set_option
 
 
 class _DefaultCommandGroup(click.Group):
@@ -37,6 +37,17 @@ def group():
     be left out). `vtcd estimate check` runs blind checks on synthetic cases."""
 
 
+def _sigma(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        value = float("nan")
+    if not value > 0 or value == float("inf"):
+        raise click.BadParameter(f"{text!r}: give a positive noise standard deviation in SI "
+                                 "units (m or N), or VARIABLE=SIGMA", param_hint="--noise")
+    return value
+
+
 def _noise_values(noise):
     if not noise:
         return None
@@ -44,9 +55,9 @@ def _noise_values(noise):
     for item in noise:
         if "=" in item:
             k, v = item.split("=", 1)
-            out[k.strip()] = float(v)
+            out[k.strip()] = _sigma(v)
         else:
-            out["*"] = float(item)
+            out["*"] = _sigma(item)
     if "*" in out:
         if len(out) > 1:
             raise click.BadParameter("give either one SIGMA or VARIABLE=SIGMA entries",
@@ -68,7 +79,8 @@ def _noise_values(noise):
 @click.option("--target", default="pad.stiffness_z", show_default=True,
               type=click.Choice(["pad.stiffness_z", "cam.stiffness_z"]))
 @click.option("-o", "--output", type=click.Path(path_type=Path), default=None,
-              help="Write the result as netCDF.")
+              help="Write the result as netCDF (.nc).")
+@overwrite_option
 @click.option("--json", "as_json", is_flag=True, help="Print the result as JSON.")
 @click.option("--plot", "plot_dir", type=click.Path(file_okay=False, path_type=Path),
               default=None, help="Write figures (map, PDF) into this folder.")
@@ -82,22 +94,26 @@ def _noise_values(noise):
               help="paper: the generator's CV (default: the configuration's random table).")
 @set_option
 @click.option("--quiet", is_flag=True, help="No progress messages.")
-def estimate_file(measured, config, channels, method, noise, target, output, as_json,
+def estimate_file(measured, config, channels, method, noise, target, output, overwrite, as_json,
                   plot_dir, cache_dir, n_samples, segments, generator_cv, assignments, quiet):
     """Estimate from MEASURED (CSV or `vtcd run` netCDF) with the run configuration CONFIG."""
+    from vtcd.cli.common import write_dataset
+    from vtcd.config import check_output
     from vtcd.estimation.api import estimate
 
+    if output is not None:
+        check_output(output, (".nc",), overwrite, "output")
+    noise = _noise_values(noise)
     progress = None if (quiet or as_json) else (lambda msg: click.echo(msg, err=True))
     options = {}
     if method == "paper":
         options = {k: v for k, v in (("n_samples", n_samples), ("segments", segments),
                                      ("generator_cv", generator_cv)) if v is not None}
     res = estimate(measured, config, assignments=assignments, channels=list(channels) or None,
-                   method=method, noise=_noise_values(noise), target=target,
+                   method=method, noise=noise, target=target,
                    cache_dir=cache_dir, progress=progress, **options)
     if output is not None:
-        output.parent.mkdir(parents=True, exist_ok=True)
-        res.to_dataset().to_netcdf(output)
+        write_dataset(res.to_dataset(), output)
     if plot_dir is not None:
         from vtcd.estimation.plots import result_figures
 
@@ -125,8 +141,9 @@ def _summary(res, output):
 
 
 @group.command("check")
-@click.option("--cases", type=int, default=3, show_default=True)
-@click.option("--noise", type=float, default=0.02, show_default=True,
+@click.option("--cases", type=click.IntRange(min=1), default=3, show_default=True)
+@click.option("--noise", type=click.FloatRange(min=0.0, max=1.0), default=0.02,
+              show_default=True,
               help="Noise standard deviation as a fraction of each channel's standard deviation.")
 @click.option("--length", type=float, default=60.0, show_default=True, help="Line length (m).")
 @click.option("--variable", type=click.Choice(["rail_displacement_z", "wheel_rail_force_z"]),
@@ -141,6 +158,12 @@ def check(cases, noise, length, variable, methods, seed, out_dir, quiet):
     """Blind checks: truths from a broad prior, measurements from a finer model (half the time
     step, a longer window) plus noise, every method on each case."""
     from vtcd.estimation.check import run_checks
+
+    if not 0.0 <= noise <= 1.0:  # also refuses NaN
+        raise click.BadParameter(f"{noise!r}: give a fraction in [0, 1]", param_hint="--noise")
+    if not 0.0 < length < 1e5:
+        raise click.BadParameter(f"{length!r}: give a line length in m, e.g. 60",
+                                 param_hint="--length")
 
     progress = None if quiet else (lambda msg: click.echo(msg, err=True))
     table = run_checks(cases, noise, length, list(variable) or None,

@@ -106,7 +106,12 @@ def read_measured(path, speed: float | None = None) -> Measured:
 def _read_netcdf(path: Path) -> Measured:
     import xarray as xr
 
-    with xr.open_dataset(path) as ds:
+    try:
+        opened = xr.open_dataset(path)
+    except (OSError, ValueError) as exc:
+        raise MeasuredError(f"{path} cannot be read as netCDF ({type(exc).__name__}); give a "
+                            "`vtcd run` result or a measured CSV") from None
+    with opened as ds:
         if "vehicle_position" not in ds or not any(v in ds for v in VARIABLES):
             raise MeasuredError(f"{path} is not a vtcd run result (needs vehicle_position and "
                                 f"{' or '.join(VARIABLES)})")
