@@ -11,6 +11,7 @@ from vtcd.coupled.integrators import check_dt, highest_frequency
 from vtcd.coupled.results import RunDiverged, raise_if_diverged
 from vtcd.coupled.simulation import RunSettings, Simulation
 from vtcd.errors import ModelError
+from vtcd.status import STATUS_CODES, STATUS_NONFINITE, STATUS_OK
 from vtcd.track import SlabTrack
 from vtcd.track.operator import TrackOperator
 
@@ -86,6 +87,10 @@ def test_diverged_run_is_marked_with_time_and_place(monkeypatch, vehicle, tables
                      RunSettings(length=20.0, run_in=5.0, dt=dt))
     ds = sim.run()
     assert int(ds["run_status"].values[0]) == 1
+    # the same code table as an ensemble store's run_status
+    assert ds["run_status"].attrs["flag_values"] == [STATUS_OK, STATUS_NONFINITE]
+    assert ds["run_status"].attrs["flag_meanings"].split() == [
+        STATUS_CODES[c].replace(" ", "_") for c in (STATUS_OK, STATUS_NONFINITE)]
     t, x = float(ds["diverged_time"].values[0]), float(ds["diverged_position"].values[0])
     assert 0.0 < t < sim.n_steps * dt
     assert -5.0 - 1.0 < x < 20.0 + 1.0

@@ -14,18 +14,19 @@ from vtcd import __version__
 from vtcd.coupled.variables import O, PROBES, VARIABLES, Variable
 from vtcd.errors import ModelError
 from vtcd.indices import derailment_coefficient, wheel_unloading_rate, wheelset_lateral_force
+from vtcd.status import STATUS_NONFINITE, STATUS_OK, status_attrs
 from vtcd.track.layout import SIDES
 
-RUN_OK, RUN_DIVERGED = 0, 1
+RUN_OK, RUN_DIVERGED = STATUS_OK, STATUS_NONFINITE
 
 
 def _var(variable: Variable, lead: tuple[str, ...], data):
     """(dims, values, attrs) of a recorded variable: time series as float32, the rest float
     (run_status as int32)."""
-    if variable.name == "run_status":
-        values = np.asarray(data, dtype=np.int32)
-    else:
-        values = np.asarray(data, dtype=np.float32 if np.ndim(data) > 2 else float)
+    if variable.name == "run_status":  # the codes a single run can hold, as ensembles write them
+        return (lead + variable.dims, np.asarray(data, dtype=np.int32),
+                variable.attrs() | status_attrs((STATUS_OK, STATUS_NONFINITE)))
+    values = np.asarray(data, dtype=np.float32 if np.ndim(data) > 2 else float)
     return (lead + variable.dims, values, variable.attrs())
 
 

@@ -1,43 +1,17 @@
-"""Run-status codes of a sample, shared by single runs and ensembles, and small helpers.
-
-A single run (``vtcd run``) stores ``run_status(sample)`` with the codes 0 and 1; an ensemble
-store uses the whole table: -1 for a sample not run yet, 2 and 3 for failures of the sample or
-of its batch (the message in ``run_message``). :func:`status_attrs` gives the variable's
-attributes (CF ``flag_values`` / ``flag_meanings``) so that both write the same description.
-"""
+"""The run-status codes of a sample (the one table in :mod:`vtcd.status`, shared with single
+runs) and the ensemble's small helpers for counts and failure messages."""
 
 from __future__ import annotations
 
 import numpy as np
 
 from vtcd.errors import VtcdError, one_line
+from vtcd.status import (STATUS_BATCH_ERROR, STATUS_CODES, STATUS_NONFINITE,  # noqa: F401
+                         STATUS_NOT_RUN, STATUS_OK, STATUS_SAMPLE_ERROR, status_attrs,
+                         status_line)
 
-STATUS_NOT_RUN = -1
-STATUS_OK = 0
-STATUS_NONFINITE = 1
-STATUS_SAMPLE_ERROR = 2
-STATUS_BATCH_ERROR = 3
-STATUS_CODES = {
-    STATUS_NOT_RUN: "not run",
-    STATUS_OK: "ok",
-    STATUS_NONFINITE: "non-finite (diverged) response",
-    STATUS_SAMPLE_ERROR: "the sample raised an exception",
-    STATUS_BATCH_ERROR: "the runner raised for the whole batch",
-}
 RESERVED = ("sample", "run_status", "run_message", "run_time", "sample_checksum")
 MESSAGE_CHARS = 200
-
-
-def status_attrs(codes=tuple(STATUS_CODES)) -> dict:
-    """Attributes of a ``run_status`` variable holding the given codes of :data:`STATUS_CODES`."""
-    codes = [int(c) for c in codes]
-    return {"long_name": "run status", "units": "1", "flag_values": codes,
-            "flag_meanings": " ".join(STATUS_CODES[c].replace(" ", "_") for c in codes)}
-
-
-def status_line() -> str:
-    """The table as one line, e.g. for a store attribute."""
-    return "; ".join(f"{k} {v}" for k, v in STATUS_CODES.items())
 
 
 def _check_count(name: str, value, what: str) -> None:
