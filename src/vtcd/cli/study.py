@@ -1,8 +1,10 @@
-"""`vtcd study`: the paper's Section 4.1 study (Figures 6-11), one command per figure.
+"""`vtcd study`: the paper's Section 4.1 (Figures 6-11) and 4.2 (Figures 13-15) studies, one
+command per figure.
 
-The study itself is library code: its cases, responses and statistics in
+The studies are library code: the Section 4.1 cases, responses and statistics in
 :mod:`vtcd.studies.section41`, its ensembles, figures and summaries in
-:mod:`vtcd.studies.section41_run`; this module holds only the command-line options.
+:mod:`vtcd.studies.section41_run`, the Section 4.2 estimation cases in
+:mod:`vtcd.studies.section42`; this module holds only the command-line options.
 """
 
 from __future__ import annotations
@@ -41,13 +43,17 @@ def _options(f):
 
 @click.group("study")
 def group():
-    """The paper's Section 4.1 study, one command per figure.
+    """The paper's Section 4.1 and 4.2 studies, one command per figure.
 
     Each figure command runs the ensembles it needs into DIR/<case>.zarr (reusing complete
     stores; --resume completes interrupted ones), then writes DIR/<figure>.png and a summary
     DIR/<figure>.json / .md with the mean entropies, their differences, convergence counts and
     CVs. `figure8` also writes Figure 9 (the lateral stiffness of one pad over the samples);
-    `all` runs every figure in turn. `configs` writes the cases' run configurations.
+    `all` runs every Section 4.1 figure in turn. `configs` writes the cases' run
+    configurations. `figure13`, `figure14` and `figure15` are Section 4.2: the rail
+    displacement under the three excitations, and the estimated against the assumed pad
+    stiffness PDF from rail displacement and from wheel-rail force (normal pads, CV 0.05, 0.10,
+    0.20), with a JSON summary beside each figure.
     """
 
 
@@ -83,3 +89,50 @@ def configs(output, length):
     """Write the run configuration (TOML) of every case into a folder."""
     for p in write_configs(output, length):
         click.echo(str(p))
+
+
+def _section42_options(f):
+    for opt in reversed([
+        click.option("--length", type=click.FloatRange(min=10.0, max=5000.0), default=500.0,
+                     show_default=True, help="Recorded line length (m)."),
+        click.option("--samples", type=click.IntRange(min=2), default=16, show_default=True,
+                     help="Generator samples V of the paper's method (figure13: its range)."),
+        click.option("-o", "--output", type=click.Path(file_okay=False, path_type=Path),
+                     default=Path("results/section42"), show_default=True,
+                     help="Folder of the figures and summaries."),
+    ]):
+        f = opt(f)
+    return f
+
+
+@group.command("figure13")
+@_section42_options
+def figure13(length, samples, output):
+    """Figure 13: rail displacement for uniform pads, the true field and the generator."""
+    from vtcd.studies.section42 import figure13 as make
+
+    click.echo(str(make(length, output, n_samples=samples)))
+
+
+def _estimate_figure(variable: str):
+    number = 14 if variable == "rail_displacement_z" else 15
+
+    @click.command(f"figure{number}",
+                   help=f"Figure {number}: estimated against assumed pad-stiffness PDF from "
+                        f"{variable} (the paper's method with the true and a wrong CV, and "
+                        "the per-pad map).")
+    @_section42_options
+    def cmd(length, samples, output):
+        import json
+
+        from vtcd.studies.section42 import estimate_figure
+
+        summary = estimate_figure(variable, length, output, n_samples=samples,
+                                  cache_dir=Path(output) / "cache")
+        click.echo(json.dumps(summary, indent=2))
+
+    return cmd
+
+
+for _variable in ("rail_displacement_z", "wheel_rail_force_z"):
+    group.add_command(_estimate_figure(_variable))
