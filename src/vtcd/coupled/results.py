@@ -25,7 +25,7 @@ def _var(variable: Variable, lead: tuple[str, ...], data):
     (run_status as int32)."""
     if variable.name == "run_status":  # the codes a single run can hold, as ensembles write them
         return (lead + variable.dims, np.asarray(data, dtype=np.int32),
-                variable.attrs() | status_attrs((STATUS_OK, STATUS_NONFINITE)))
+                status_attrs((STATUS_OK, STATUS_NONFINITE)) | variable.attrs())
     values = np.asarray(data, dtype=np.float32 if np.ndim(data) > 2 else float)
     return (lead + variable.dims, values, variable.attrs())
 
