@@ -457,6 +457,52 @@ def no_silent_overwrite(s: Stores) -> Outcome:
     return Outcome(f"{o.observed}; file {'kept' if kept else 'overwritten'}", o.ok and kept)
 
 
+def refused(*args, needles=(), usage=False):
+    """Any command refused before computing: a one-line error (or a usage error)."""
+    def run(s: Stores) -> Outcome:
+        res = vtcd(*[a(s.root) if callable(a) else a for a in args], cwd=s.root, timeout=120)
+        return usage_error(res, *needles) if usage else one_line_error(res, *needles)
+    return run
+
+
+def written(name: str, text: str, encoding: str = "utf-8"):
+    """An argument that writes a file into the case folder and passes its path."""
+    def arg(root: Path) -> Path:
+        path = root / name
+        path.write_bytes(text.encode(encoding))
+        return path
+    return arg
+
+
+def short_irregularity(root: Path) -> Path:
+    path = root / "short-irr.csv"
+    x = np.arange(0.0, 5.0, 0.25)
+    zero = np.zeros_like(x)
+    np.savetxt(path, np.column_stack([x, zero, zero]), delimiter=",", header="x,z_left,z_right",
+               comments="")
+    return path
+
+
+def killed_overwrite(s: Stores) -> Outcome:
+    """SIGKILL of `vtcd run --overwrite` at 3 moments: the previous result survives whole."""
+    out = s.root / "prev.nc"
+    first = vtcd("run", *SMOOTH, "-o", out, cwd=s.root)
+    if first.returncode != 0:
+        return Outcome(f"first run failed: {first_line(first)}", False)
+    rng = np.random.default_rng(5)
+    intact = 0
+    for delay in rng.uniform(0.5, 6.0, 3):
+        proc = subprocess.Popen([sys.executable, "-m", "vtcd", "run", *SMOOTH, "-o", str(out),
+                                 "--overwrite", "--quiet"], cwd=s.root,
+                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        time.sleep(delay)
+        proc.send_signal(signal.SIGKILL)
+        proc.wait()
+        with xr.open_dataset(out) as ds:  # the old file, or a complete new one
+            intact += int("wheel_rail_force_z" in ds and ds.sizes["time"] > 0)
+    return Outcome(f"{intact} of 3 kills left a complete result at the path", intact == 3)
+
+
 SINGLE = [
     Case("input", "expression escaping through a lambda in --set", "refused",
          refused_run("--set", "pad.stiffness_z=(lambda: ().__class__.__bases__[0])()")),
@@ -470,6 +516,52 @@ SINGLE = [
          refused_run("--set", "run.speed=fast", needles=("speed",))),
     Case("files", "vtcd run onto an existing file without --overwrite", "refused; the file "
          "is kept", no_silent_overwrite),
+    Case("files", "SIGKILL of `vtcd run --overwrite` at 3 random moments", "the previous "
+         "result (or a complete new one) stays at the path", killed_overwrite),
+    Case("input", "line.length = inf", "one-line error naming length",
+         refused_run("--set", "line.length=inf", needles=("length",))),
+    Case("input", "line.length = 1e9", "one-line error naming length",
+         refused_run("--set", "line.length=1e9", needles=("length",))),
+    Case("input", "record.every = 2.5", "one-line error naming every",
+         refused_run("--set", "record.every=2.5", needles=("every",))),
+    Case("input", "run.seed = 1.7", "one-line error naming seed",
+         refused_run("--set", "run.seed=1.7", needles=("seed",))),
+    Case("input", "line.window_slabs = 8.7", "one-line error naming window_slabs",
+         refused_run("--set", "line.window_slabs=8.7", needles=("window_slabs",))),
+    Case("input", "record.every = nan", "one-line error naming every",
+         refused_run("--set", "record.every=nan", needles=("every",))),
+    Case("input", "a list where a number is expected (run.speed = [1, 2])", "one-line error",
+         refused_run("--set", "run.speed=[1, 2]", needles=("speed",))),
+    Case("input", "misplaced key [line] speed = 70 in a file", "one-line error saying where it "
+         "belongs", refused("run", written("misplaced.toml", "[line]\nspeed = 70\n"), "-o",
+                            "m.nc", needles=("[run]",))),
+    Case("input", "a Latin-1 (non-UTF-8) configuration file", "one-line error naming the file",
+         refused("run", written("latin.toml", "# caf\xe9\n[run]\nspeed = 70\n", "latin-1"),
+                 "-o", "l.nc", needles=("latin.toml",))),
+    Case("input", "an expression attack inside a TOML [track] table", "refused; nothing runs",
+         refused("run", written("attack.toml", "[track]\npad.stiffness_z = \"[c for c in "
+                                "().__class__.__base__.__subclasses__()][0]\"\n"), "-o",
+                 "a.nc", needles=("not allowed",))),
+    Case("input", "an irregularity file that ends before the line does", "one-line error "
+         "naming the file", refused("run", "--set", "line.length=20", "--set",
+                                    lambda root: f"irregularity.file={short_irregularity(root)}",
+                                    "-o", "i.nc", needles=("short-irr.csv",))),
+    Case("input", "a probe off the line (record.probes = [500] on 20 m)", "one-line error",
+         refused_run("--set", "line.length=20", "--set", "record.probes=[500]",
+                     needles=("probes",))),
+    Case("files", "vtcd run -o a name with the wrong suffix (out.txt)", "refused before "
+         "computing", refused("run", *SMOOTH, "-o", "out.txt", needles=(".nc",))),
+    Case("files", "vtcd run into a folder that cannot take files (/proc)", "refused before "
+         "computing", refused("run", *SMOOTH, "-o", "/proc/out.nc", needles=("/proc",))),
+    Case("input", "vtcd stats --rtol nan", "usage error naming --rtol",
+         refused("stats", ".", "--var", "x", "--rtol", "nan", needles=("--rtol",),
+                 usage=True)),
+    Case("input", "vtcd ensemble --batch 0", "usage error naming --batch",
+         refused("ensemble", "-n", "2", "--batch", "0", *STATIC, "-o", "b0.zarr",
+                 needles=("--batch",), usage=True)),
+    Case("input", "vtcd estimate --noise fast", "usage error naming --noise",
+         refused("estimate", written("m.csv", "x,rail_displacement_z_w1_left\n0,1e-3\n"),
+                 "--noise", "fast", "--quiet", needles=("--noise",), usage=True)),
 ]
 
 

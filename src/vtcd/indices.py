@@ -371,7 +371,10 @@ def summary_table(ds, *, static_wheel_load=None, vehicle: str = "passenger",
         _require_dims(da, ("time",))
         fs = sampling_rate(da)
         for label, series in _series_by_label(da):
-            w = sperling_index(series, fs, direction, band)
+            try:
+                w = sperling_index(series, fs, direction, band)
+            except VtcdError:  # a record too short for the band: no index, grade "undefined"
+                w = math.nan
             key = f"sperling_{direction}" + (f"[{label}]" if label else "")
             out[key] = {"value": w, "units": "1",
                         "description": f"Sperling ride index W, {direction} ({name})",

@@ -103,6 +103,31 @@ def test_an_interrupted_write_keeps_the_previous_file(tmp_path):
     assert [p.name for p in tmp_path.iterdir()] == ["r.nc"]
 
 
+def test_a_written_file_has_the_usual_mode_not_the_temporary_files(tmp_path):
+    import os
+
+    umask = os.umask(0o022)
+    try:
+        new = write_atomic(tmp_path / "new.nc", lambda tmp: tmp.write_text("x"))
+        assert new.stat().st_mode & 0o777 == 0o644
+        old = tmp_path / "old.nc"
+        old.write_text("y")
+        old.chmod(0o640)
+        write_atomic(old, lambda tmp: tmp.write_text("z"))
+        assert old.stat().st_mode & 0o777 == 0o640 and old.read_text() == "z"
+    finally:
+        os.umask(umask)
+
+
+def test_a_run_too_short_for_a_ride_index_still_prints_its_summary(capsys, tmp_path):
+    out = tmp_path / "short.nc"
+    code, stdout, err = run(capsys, "run", "-o", str(out), "--set", "line.length=2",
+                            "--set", "line.run_in=1", "--set", "random=none",
+                            "--set", "irregularity.spectrum=none")
+    assert code == 0, err
+    assert "undefined" in stdout and out.exists()
+
+
 def test_run_writes_zarr_for_a_zarr_name(capsys, tmp_path):
     out = tmp_path / "r.zarr"
     code, _, err = run(capsys, "run", "--quiet", "-o", str(out), "--set", "line.length=2",

@@ -115,6 +115,15 @@ def _existing_parent(folder: Path) -> Path:
     return folder
 
 
+def _file_mode(path: Path) -> int:
+    """The mode a replaced file had, else that of a new file under the process umask."""
+    if path.exists():
+        return path.stat().st_mode & 0o777
+    umask = os.umask(0)
+    os.umask(umask)
+    return 0o666 & ~umask
+
+
 def write_atomic(path: str | Path, write: Callable[[Path], Any]) -> Path:
     """Call ``write(tmp)`` on a temporary file beside `path`, then rename it onto `path`
     (an interrupted write leaves any previous file intact)."""
@@ -125,6 +134,7 @@ def write_atomic(path: str | Path, write: Callable[[Path], Any]) -> Path:
     tmp_path = Path(tmp)
     try:
         write(tmp_path)
+        os.chmod(tmp_path, _file_mode(p))  # mkstemp makes it private; give the usual mode
         os.replace(tmp_path, p)
     finally:
         if tmp_path.exists():
