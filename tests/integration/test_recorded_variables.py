@@ -54,15 +54,17 @@ def test_summary_wheelset_force_vanishes_on_a_smooth_symmetric_track(smooth):
     assert s["max_wheel_rail_force_y"]["value"] == pytest.approx(np.abs(Q).max())
 
 
-def test_summary_agrees_with_the_stored_derived_variables(kinked):
+def test_summary_agrees_with_the_stored_derived_variables(kinked, vehicle):
     ds = kinked
     P, Q = ds["wheel_rail_force_z"].values, ds["wheel_rail_force_y"].values
+    p = vehicle.params  # the static wheel load is Table 1's (M_c/8 + M_t/4 + M_w/2) g
+    static = (p["carbody.mass"] / 8 + p["bogie.mass"] / 4 + p["wheelset.mass"] / 2) * 9.81
+    np.testing.assert_allclose(ds["static_wheel_load"].values, static, rtol=1e-6)
     H = ds["wheelset_lateral_force"].values
     assert np.abs(H).max() > 1e3  # the kink loads the track laterally
     np.testing.assert_allclose(H, Q[..., 1] - Q[..., 0], rtol=1e-6, atol=1e-3)
     np.testing.assert_allclose(ds["derailment_coefficient"].values, Q / P, rtol=1e-6)
-    mean = P.mean(axis=0)
-    np.testing.assert_allclose(ds["wheel_unloading_rate"].values, (mean - P) / mean,
+    np.testing.assert_allclose(ds["wheel_unloading_rate"].values, (static - P) / static,
                                rtol=1e-5, atol=1e-6)
     s = indices.summary_table(ds)
     assert s["max_wheelset_lateral_force"]["value"] == pytest.approx(np.abs(H).max(), rel=1e-6)

@@ -157,8 +157,9 @@ class Recorder:
             return np.moveaxis(a, -1, 0)  # (S, time, ...)
 
         P, Q = per_sample(st["P"]), per_sample(st["Q"])
-        mean_load = P.mean(axis=1, keepdims=True) if t.size else np.full(
-            P.shape[:1] + (1,) + P.shape[2:], np.nan)
+        # the static wheel loads of the vehicle's equilibrium under gravity, (S, 1, 4, 2)
+        static_load = np.broadcast_to(sim.vehicle.static_equilibrium().wheel_loads,
+                                      P.shape[:1] + (1,) + P.shape[2:])
         series = {
             "wheel_rail_force_z": P, "wheel_rail_force_y": Q,
             "normal_force": per_sample(st["N"]), "creep_force_x": per_sample(st["FX"]),
@@ -167,7 +168,7 @@ class Recorder:
             "rail_acceleration_z": per_sample(st["AZR"]),
             "rail_acceleration_y": per_sample(st["AYR"]),
             "derailment_coefficient": derailment_coefficient(Q, P, absolute=False),
-            "wheel_unloading_rate": wheel_unloading_rate(P, mean_load, invalid="nan"),
+            "wheel_unloading_rate": wheel_unloading_rate(P, static_load, invalid="nan"),
             "wheelset_lateral_force": wheelset_lateral_force(Q[..., 0], Q[..., 1]),
             "wheelset_displacement_y": per_sample(st["YW"]),
             "carbody_acceleration_z": per_sample(st["ACZ"]),
@@ -179,7 +180,7 @@ class Recorder:
         data = {name: _var(VARIABLES[name], ("sample", "time"), values)
                 for name, values in series.items()}
         per_run = {"run_status": self.status, "diverged_time": self.diverged_at,
-                   "diverged_position": self.diverged_x, "static_wheel_load": mean_load[:, 0]}
+                   "diverged_position": self.diverged_x, "static_wheel_load": static_load[:, 0]}
         for name, values in per_run.items():
             data[name] = _var(VARIABLES[name], ("sample",), values)
         n_pads = sim.n_line_pads

@@ -114,7 +114,8 @@ PER_SAMPLE = (
     Variable("diverged_position", (), "m",
              "car-body centre position (x = 0 where recording starts) at the first non-finite "
              "response (NaN: finite run)"),
-    Variable("static_wheel_load", WHEEL, "N", "mean wheel load over the record",
+    Variable("static_wheel_load", WHEEL, "N",
+             "static wheel load (the vehicle's equilibrium under gravity)",
              "compression positive"),
 )
 VARIABLES = {v.name: v for v in _TABLE + tuple(PROBES.values()) + PER_SAMPLE}
