@@ -33,18 +33,14 @@ from vtcd.contact.normal import (
     hertz_theta,
 )
 
-from vtcd.contact.profiles import (
-    Profile,
+from vtcd.contact.profiles import Profile, load_profile, read_simpack, read_text, write_simpack
+from vtcd.contact.builtin_profiles import (
     builtin_profile,
     circular_rail,
     conical_wheel,
-    load_profile,
     rail_60e1,
     rail_chn60,
-    read_simpack,
-    read_text,
     s1002,
-    write_simpack,
 )
 
 __all__ = [

@@ -29,7 +29,8 @@ import numpy as np
 from vtcd.contact.creep import kalker_coefficients
 from vtcd.contact.geometry import WheelsetGeometry, contact_table
 from vtcd.contact.normal import hertz_patch
-from vtcd.contact.profiles import builtin_profile, load_profile
+from vtcd.contact.profiles import load_profile
+from vtcd.contact.builtin_profiles import builtin_profile
 from vtcd.errors import VtcdError
 
 FIELDS = ("ROLL", "VERT", "ANGLE", "RADIUS", "YC", "GH", "A1", "B1", "C11", "C22", "C23", "C33",

@@ -16,7 +16,8 @@ from vtcd.contact.geometry import (
     interp_uniform,
     numba_interp_uniform,
 )
-from vtcd.contact.profiles import Profile, circular_rail, conical_wheel, rail_60e1, s1002
+from vtcd.contact.profiles import Profile
+from vtcd.contact.builtin_profiles import circular_rail, conical_wheel, rail_60e1, s1002
 from vtcd.errors import VtcdError
 
 

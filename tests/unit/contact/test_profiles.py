@@ -9,18 +9,20 @@ import numpy as np
 import pytest
 
 from vtcd.contact.profiles import (
-    HEAD_60E1,
     Profile,
-    builtin_profile,
-    circular_rail,
     load_profile,
     longest_monotone_run,
-    rail_60e1,
-    rail_chn60,
     read_simpack,
     read_text,
-    s1002,
     write_simpack,
+)
+from vtcd.contact.builtin_profiles import (
+    HEAD_60E1,
+    builtin_profile,
+    circular_rail,
+    rail_60e1,
+    rail_chn60,
+    s1002,
 )
 from vtcd.errors import VtcdError
 
@@ -46,7 +48,7 @@ def test_s1002_known_points():
 
 
 def test_s1002_sections_join():
-    from vtcd.contact.profiles import _S1002_BOUNDS, _s1002_mm
+    from vtcd.contact.builtin_profiles import _S1002_BOUNDS, _s1002_mm
 
     inner = np.array(_S1002_BOUNDS[1:-1])
     jumps = np.abs(_s1002_mm(inner + 1e-9) - _s1002_mm(inner - 1e-9))
