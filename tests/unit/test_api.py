@@ -10,7 +10,7 @@ def test_import_vtcd_imports_nothing_else():
     code = "import sys, vtcd; print(sorted(m for m in sys.modules if m.startswith('vtcd')))"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True).stdout
-    assert out.strip() == "['vtcd']"
+    assert out.strip() == "['vtcd', 'vtcd.lazy']"  # the package and its lazy-name helper
 
 
 def test_public_names_are_the_library_objects():

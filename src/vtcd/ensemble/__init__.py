@@ -24,7 +24,7 @@ The names below are imported on first use, so ``vtcd.ensemble.spec`` and
 
 from __future__ import annotations
 
-import importlib
+from vtcd.lazy import lazy_exports
 
 _WHERE = {
     "vtcd.ensemble.status": ("STATUS_NOT_RUN", "STATUS_OK", "STATUS_NONFINITE",
@@ -43,14 +43,4 @@ _MODULE_OF = {name: module for module, names in _WHERE.items() for name in names
 __all__ = [name for names in _WHERE.values() for name in names]  # noqa: PLE0605
 
 
-def __getattr__(name: str):
-    module = _MODULE_OF.get(name)
-    if module is None:
-        raise AttributeError(f"module 'vtcd.ensemble' has no attribute {name!r}")
-    value = getattr(importlib.import_module(module), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__():
-    return sorted(set(globals()) | set(__all__))
+__getattr__, __dir__ = lazy_exports("vtcd.ensemble", _MODULE_OF, globals())
