@@ -170,3 +170,28 @@ def test_demo_keeps_existing_results_without_overwrite(capsys, tmp_path, no_comp
     assert code == 2 and "track-modes.png' exists; pass --overwrite" in err
     assert (tmp_path / "track-modes.png").read_text() == "previous figure"
     assert [p.name for p in tmp_path.iterdir()] == ["track-modes.png"]
+
+
+@pytest.mark.integration
+def test_a_run_killed_while_replacing_its_result_leaves_a_complete_file(tmp_path):
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    import numpy as np
+    import xarray as xr
+
+    out = tmp_path / "prev.nc"
+    args = [sys.executable, "-m", "vtcd", "run", "--quiet", "-o", str(out), "--set",
+            "line.length=2", "--set", "line.run_in=1", "--set", "random=none",
+            "--set", "irregularity.spectrum=none"]
+    subprocess.run(args, check=True, capture_output=True, cwd=tmp_path)
+    for delay in np.random.default_rng(8).uniform(0.5, 5.0, 2):
+        proc = subprocess.Popen([*args, "--overwrite"], cwd=tmp_path,
+                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        time.sleep(delay)
+        proc.send_signal(signal.SIGKILL)
+        proc.wait()
+        with xr.open_dataset(out) as ds:  # the previous result or a complete new one
+            assert ds.sizes["time"] > 0 and "wheel_rail_force_z" in ds
