@@ -25,6 +25,7 @@ from vtcd.config.values import (
 )
 from vtcd.errors import ParameterError
 from vtcd.irregularity import DEFAULT_DX, DEFAULT_WAVELENGTH_MAX, DEFAULT_WAVELENGTH_MIN, SPECTRA
+from vtcd.params.materials import STEEL_POISSON_RATIO, STEEL_SHEAR_MODULUS
 from vtcd.plain import plain as _plain
 
 DEFAULT_TRACK = "seed-paper-slab-track"
@@ -143,9 +144,10 @@ class ContactConfig:
     wheel: str = text("s1002", doc="built-in wheel profile or a profile file")
     rail: str = text("chn60", doc="built-in rail profile or a profile file")
     friction: float = number(0.3, "1", 0.0, 1.0, open_low=True, doc="friction coefficient")
-    shear_modulus: float = number(8.0e10, "Pa", 1e10, 2e11, doc="steel shear modulus "
-                                  "(Kalker 1990 uses G = 80 GPa)")
-    poisson_ratio: float = number(0.28, "1", 0.0, 0.5, doc="steel Poisson's ratio")
+    shear_modulus: float = number(STEEL_SHEAR_MODULUS, "Pa", 1e10, 2e11,
+                                  doc="steel shear modulus (vtcd.params.materials)")
+    poisson_ratio: float = number(STEEL_POISSON_RATIO, "1", 0.0, 0.5,
+                                  doc="steel Poisson's ratio (vtcd.params.materials)")
 
 
 @dataclass(frozen=True)

@@ -18,6 +18,7 @@ from numba import njit
 from scipy.interpolate import CubicSpline
 
 from vtcd.errors import VtcdError
+from vtcd.params.materials import STEEL_POISSON_RATIO, STEEL_SHEAR_MODULUS  # noqa: F401
 
 __all__ = [
     "kalker_coefficients",
@@ -517,9 +518,3 @@ def wheelset_creepages(forward_speed, lateral_velocity, yaw_angle, yaw_rate, rol
     phi = (np.asarray(yaw_rate) * np.cos(delta) - np.sign(lpos) * omega * np.sin(delta)) / v
     return _out(xi), _out(eta), _out(phi)
 
-
-# ----------------------------------------------------------------------------- steel
-
-# Typical rail/wheel steel, E = 206 GPa and nu = 0.3 (the values in Zhai's program quoted above).
-STEEL_SHEAR_MODULUS = 2.06e11 / (2.0 * 1.3)  # Pa
-STEEL_POISSON_RATIO = 0.3

@@ -32,6 +32,7 @@ from vtcd.contact.normal import hertz_patch
 from vtcd.contact.profiles import load_profile
 from vtcd.contact.builtin_profiles import builtin_profile
 from vtcd.errors import VtcdError
+from vtcd.params.materials import STEEL_POISSON_RATIO, STEEL_SHEAR_MODULUS
 
 FIELDS = ("ROLL", "VERT", "ANGLE", "RADIUS", "YC", "GH", "A1", "B1", "C11", "C22", "C23", "C33",
           "COS", "SIN")
@@ -43,8 +44,8 @@ F = {name: i for i, name in enumerate(FIELDS)}
 
 @dataclass(frozen=True)
 class ContactMaterial:
-    shear_modulus: float = 8.0e10   # Pa, wheel and rail steel (Kalker 1990 uses G = 80 GPa)
-    poisson_ratio: float = 0.28
+    shear_modulus: float = STEEL_SHEAR_MODULUS   # Pa (vtcd.params.materials)
+    poisson_ratio: float = STEEL_POISSON_RATIO
     friction: float = 0.3
 
     def __post_init__(self):
