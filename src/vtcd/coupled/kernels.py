@@ -118,11 +118,11 @@ def _blocks_sub(b_dofs, b_n, b_mat, b_gid, b_key, b_isc, scales, X, V, F):
     """F -= sum over station blocks of scale(station, sample) * M_b @ src[dofs_b], src = V for
     damping blocks, X otherwise; M_b (row-major) is dense on the station's own DOFs (b_n of
     them). Few samples: one at a time, each row a contiguous dot product; many: the sample
-    loop innermost (measured fastest from about 8 samples)."""
+    loop innermost (measured: one at a time faster at 8 samples, sample loop at 16)."""
     S = X.shape[1]
     nb = b_dofs.shape[1]
     mat = b_mat.ravel()
-    if S < 8:
+    if S < 12:
         xs = np.empty(nb)
         for b in range(b_n.size):
             src = V if b_isc[b] else X
