@@ -41,7 +41,7 @@ def main():
         sim = prep.simulation
         # the same track in the user's coordinates: shift the pads and the irregularity by
         # the difference in lead-in (the vehicle starts half a window from the line start)
-        lead = ref_prep.x_offset - prep.x_offset
+        lead = ref_prep.x_origin - prep.x_origin
         k = int(round(lead / sim.params["pad.spacing"]))
         f = {key: v[:, k:k + sim.n_line_pads] for key, v in fields.items()}
         irr = ref_prep.simulation.system.irr

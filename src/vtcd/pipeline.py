@@ -34,7 +34,7 @@ __all__ = ["BuiltRun", "build", "run", "add_ride_indices"]
 class BuiltRun:
     """A run configuration built once, ready to run many samples.
 
-    ``simulation`` is the :class:`vtcd.coupled.simulation.Simulation`; ``x_offset`` the internal line
+    ``simulation`` is the :class:`vtcd.coupled.simulation.Simulation`; ``x_origin`` the internal line
     position of the user's x = 0. It pickles as its configuration only (a worker process
     builds its own model when it unpickles it)."""
 
@@ -52,7 +52,7 @@ class BuiltRun:
     @property
     def line_pad_x(self) -> np.ndarray:
         """Pad-station positions of the whole line in user coordinates (m)."""
-        return np.asarray(self.simulation.line_pad_x, dtype=float) - self.x_offset
+        return np.asarray(self.simulation.line_pad_x, dtype=float) - self.x_origin
 
     # ------------------------------------------------------------------ building
     def _build(self) -> None:
@@ -65,12 +65,12 @@ class BuiltRun:
         tables = _contact_tables(cfg, vehicle, track)
         line, opts = cfg.line, cfg.run
         pitch = track["slab.length"] + track["slab.gap"]
-        self.x_offset = start_position(line.window_slabs, pitch) + line.run_in
+        self.x_origin = start_position(line.window_slabs, pitch) + line.run_in
         settings = RunSettings(
             speed=opts.speed, dt=opts.dt, length=line.length, run_in=line.run_in,
             window=line.window, window_slabs=line.window_slabs,
             rail_elements_per_bay=line.rail_elements_per_bay, record_every=cfg.record.every,
-            probes=tuple(p + self.x_offset for p in cfg.probes), backend=opts.backend,
+            probes=tuple(p + self.x_origin for p in cfg.probes), backend=opts.backend,
             zhai=Zhai(opts.psi, opts.phi))
         window_track, per_pad = _split_per_pad(track)
         n_line_slabs = line.window_slabs + int(np.ceil((line.run_in + line.length) / pitch)) + 1
@@ -92,7 +92,7 @@ class BuiltRun:
                              sec.wavelength_max, cfg.irregularity_seed)
             shift = 0.0
         else:  # a measured file in user coordinates
-            raw, shift = read_csv(cfg.path(sec.file), units=sec.units), self.x_offset
+            raw, shift = read_csv(cfg.path(sec.file), units=sec.units), self.x_origin
             _check_coverage(raw, cfg, half_vehicle)
         return raw.on_rails(shift)
 
@@ -143,7 +143,7 @@ class BuiltRun:
     def finish(self, ds, wall: float = 0.0):
         """A simulation's Dataset in user line coordinates, with the configuration text, the
         seed, the wall time (s) and the ride indices."""
-        off = self.x_offset
+        off = self.x_origin
         ds = ds.assign_coords(x_pad=ds["x_pad"] - off)
         if "probe" in ds.coords:
             ds = ds.assign_coords(probe=ds["probe"] - off)

@@ -99,7 +99,7 @@ def test_store_holds_fields_and_responses_in_line_coordinates(reference, runner)
     np.testing.assert_array_equal(ds["run_status"].values, 0)
     sim = runner.simulation
     np.testing.assert_array_equal(ds["time"].values, sim.record_times())
-    x0 = runner._prepared().x_offset
+    x0 = runner._prepared().x_origin
     np.testing.assert_allclose(ds["x_pad"].values, sim.line_pad_x - x0)
     np.testing.assert_array_equal(ds["probe"].values, [2.0])
     pos = ds["vehicle_position"].values

@@ -152,8 +152,9 @@ def test_measured_profile_shifts_with_the_user_origin(tmp_path):
         sets = ["line.length=6", f"line.run_in={run_in}", "random=none",
                 f'irregularity.file="{f}"']
         built = vtcd.build(set=sets)
+        assert built.x_origin == built.simulation.x_origin  # one origin of user coordinates
         irr = built.simulation.system.irr
-        z = irr.at(3.0 + built.x_offset)[0]
+        z = irr.at(3.0 + built.x_origin)[0]
         peaks.append(float(z[0]))
     assert peaks == pytest.approx([1e-3, 1e-3], rel=1e-6)
 

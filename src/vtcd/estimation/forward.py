@@ -30,13 +30,13 @@ class Forward:
         return self.prepared.simulation
 
     @property
-    def x_offset(self) -> float:
-        return float(self.prepared.x_offset)
+    def x_origin(self) -> float:
+        return float(self.prepared.x_origin)
 
     @property
     def pad_x(self) -> np.ndarray:
         """Pad positions (m) in user coordinates."""
-        return np.asarray(self.simulation.line_pad_x, dtype=float) - self.x_offset
+        return np.asarray(self.simulation.line_pad_x, dtype=float) - self.x_origin
 
     @property
     def pad_spacing(self) -> float:
@@ -82,7 +82,7 @@ class Forward:
         ``sample`` dimension and ``vehicle_position`` in user coordinates."""
         values = np.atleast_2d(np.asarray(values, dtype=float))
         ds = self.simulation.run({key: values}, n_samples=values.shape[0], progress=progress)
-        ds["vehicle_position"] = ds["vehicle_position"] - self.x_offset
+        ds["vehicle_position"] = ds["vehicle_position"] - self.x_origin
         return ds
 
     def truth_fields(self) -> dict[str, np.ndarray]:
