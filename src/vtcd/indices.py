@@ -398,8 +398,13 @@ def summary_rich_table(summary: Mapping[str, Mapping] | object, title: str = "vt
         value = e["value"]
         text = "nan" if isinstance(value, float) and math.isnan(value) else f"{value * scale:.4g}"
         limit = "" if e.get("limit") is None else f"{e['limit'] * scale:.4g}"
-        note = e.get("grade") or ", ".join(f"{k}={v}" for k, v in (e.get("where") or {}).items())
-        table.add_row(key, text, units, limit, note)
+        where = ", ".join(f"{k}={v:.6g}" if isinstance(v, float) else f"{k}={v}"
+                          for k, v in (e.get("where") or {}).items())
+        name, _, label = key.partition("[")  # "sperling_vertical[position=...]"
+        note = e.get("grade") or where
+        if label:
+            note = f"{note} ({label.rstrip(']')})"
+        table.add_row(name, text, units, limit, note)
     return table
 
 

@@ -208,3 +208,21 @@ def test_summary_skips_missing_and_checks_sign():
     flipped = ds.assign(wheel_rail_force_z=-ds["wheel_rail_force_z"])
     with pytest.raises(VtcdError, match="compression"):
         I.summary_table(flipped)
+
+
+def test_rich_summary_names_each_position_and_rounds_coordinates():
+    from rich.console import Console
+
+    from vtcd.indices import summary_rich_table
+
+    summary = {
+        "max_wheel_rail_force_z": {"value": 9e4, "units": "N",
+                                   "where": {"time": 2.8320000000000003, "wheelset": 2}},
+        "sperling_vertical[position=rear]": {"value": 1.2, "units": "1", "limit": 3.0,
+                                             "grade": "excellent"},
+    }
+    console = Console(record=True, width=120)
+    console.print(summary_rich_table(summary))
+    text = console.export_text()
+    assert "time=2.832," in text and "2.8320000000000003" not in text
+    assert "excellent (position=rear)" in text and "90" in text
