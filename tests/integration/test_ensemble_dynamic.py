@@ -50,20 +50,6 @@ def ensemble(*args):
     return json.loads(res.output)
 
 
-def assert_same_store(a, b):
-    """Every stored value equal, bit for bit (run_time and the creation time aside)."""
-    with xr.open_zarr(a) as x, xr.open_zarr(b) as y:
-        assert sorted(x.data_vars) == sorted(y.data_vars)
-        for name in x.data_vars:
-            if name != "run_time":
-                np.testing.assert_array_equal(x[name].values, y[name].values, err_msg=name)
-        for name in x.coords:
-            np.testing.assert_array_equal(x[name].values, y[name].values, err_msg=name)
-        drop = {"created", "store_id"}
-        assert {k: v for k, v in x.attrs.items() if k not in drop} == \
-            {k: v for k, v in y.attrs.items() if k not in drop}
-
-
 @pytest.fixture(scope="module")
 def config(tmp_path_factory):
     path = tmp_path_factory.mktemp("cfg") / "run.toml"
@@ -147,7 +133,7 @@ def test_single_run_equals_sample_0(reference, config, tmp_path, capsys):
             np.testing.assert_array_equal(one[name].values, ens[name].values, err_msg=name)
 
 
-def test_two_worker_processes_give_the_same_values(reference, config, tmp_path):
+def test_two_worker_processes_give_the_same_values(reference, config, tmp_path, assert_same_store):
     path = tmp_path / "pool.zarr"
     doc = ensemble(str(config), "-n", str(N), "--batch", str(BATCH), "--seed", str(SEED),
                    "-o", str(path), "--workers", "2")
@@ -156,7 +142,7 @@ def test_two_worker_processes_give_the_same_values(reference, config, tmp_path):
 
 
 def test_a_killed_worker_loses_only_its_batches_and_resume_completes(reference, config,
-                                                                     tmp_path):
+                                                                     tmp_path, assert_same_store):
     path = tmp_path / "killed.zarr"
     runner = CrashingDynamicRunner(config, SETS)
     spec = runner.spec(N, batch_size=BATCH, config_text=config.read_text())

@@ -66,16 +66,8 @@ def is_store(path):
     return (path / ".zmetadata").is_file()
 
 
-def same_values(a, b):
-    with xr.open_zarr(a) as x, xr.open_zarr(b) as y:
-        assert sorted(x.data_vars) == sorted(y.data_vars)
-        for name in x.data_vars:
-            if name != "run_time":
-                np.testing.assert_array_equal(x[name].values, y[name].values, err_msg=name)
-
-
 def test_sigkill_at_random_moments_then_resume_reproduces_the_uninterrupted_run(
-        reference, driver, tmp_path):
+        reference, driver, tmp_path, same_values):
     ref, seconds = reference
     pause = 0.05  # s per batch, so that the run spans a few seconds after start-up
     delays = np.random.default_rng(20261215).uniform(0.0, seconds + N / BATCH * pause, 5)
@@ -99,7 +91,7 @@ def test_sigkill_at_random_moments_then_resume_reproduces_the_uninterrupted_run(
 
 
 def test_a_second_process_on_a_busy_store_is_refused_and_the_first_is_unharmed(
-        reference, driver, tmp_path):
+        reference, driver, tmp_path, same_values):
     ref, _ = reference
     store = tmp_path / "busy.zarr"
     first = subprocess.Popen([sys.executable, str(driver), str(store), "0", "2.0"],
@@ -158,7 +150,7 @@ def alive(pid: int) -> bool:
 
 @pytest.mark.slow  # two spawned workers start up: about a minute on a busy machine
 @pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs Linux /proc")
-def test_worker_processes_end_when_the_writer_is_killed(reference, driver, tmp_path):
+def test_worker_processes_end_when_the_writer_is_killed(reference, driver, tmp_path, same_values):
     ref, _ = reference
     store = tmp_path / "pool.zarr"
     first = subprocess.Popen([sys.executable, str(driver), str(store), "0", "0.5", "2"],

@@ -71,20 +71,6 @@ class FaultyRunner(E.StaticRunner):
         return super().__call__(sample_indices, fields)
 
 
-def assert_same_store(a, b):
-    """Every stored value equal, bit for bit (run_time and the creation time aside)."""
-    with xr.open_zarr(a) as x, xr.open_zarr(b) as y:
-        assert sorted(x.data_vars) == sorted(y.data_vars)
-        for name in x.data_vars:
-            if name != "run_time":
-                np.testing.assert_array_equal(x[name].values, y[name].values, err_msg=name)
-        for name in x.coords:
-            np.testing.assert_array_equal(x[name].values, y[name].values, err_msg=name)
-        drop = {"created", "store_id"}
-        assert {k: v for k, v in x.attrs.items() if k not in drop} == \
-            {k: v for k, v in y.attrs.items() if k not in drop}
-
-
 @pytest.fixture(scope="module")
 def reference(tmp_path_factory):
     """An uninterrupted serial run of the whole ensemble."""
@@ -212,7 +198,7 @@ def test_static_runner_takes_fields_of_other_track_keys(key, dim, n, tmp_path):
 
 
 @pytest.mark.integration
-def test_two_worker_processes_give_the_same_values(reference, tmp_path):
+def test_two_worker_processes_give_the_same_values(reference, tmp_path, assert_same_store):
     path = tmp_path / "pool.zarr"
     summary = E.run_ensemble(make_runner(), make_spec(), path, workers=2, progress=False)
     assert summary.n_ok == N and "2 local worker processes" in summary.executor
@@ -220,7 +206,7 @@ def test_two_worker_processes_give_the_same_values(reference, tmp_path):
 
 
 @pytest.mark.integration
-def test_dask_local_cluster_gives_the_same_values(reference, tmp_path):
+def test_dask_local_cluster_gives_the_same_values(reference, tmp_path, assert_same_store):
     distributed = pytest.importorskip("distributed")
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
                                   dashboard_address=None, silence_logs=40) as cluster:
@@ -234,7 +220,8 @@ def test_dask_local_cluster_gives_the_same_values(reference, tmp_path):
 # -------------------------------------------------------------------------------- resume
 
 
-def test_interrupted_run_resumes_without_recomputing_finished_samples(reference, tmp_path):
+def test_interrupted_run_resumes_without_recomputing_finished_samples(
+        reference, tmp_path, assert_same_store):
     path = tmp_path / "interrupted.zarr"
     first = make_runner(CountingRunner, interrupt_on_call=3)
     with pytest.raises(KeyboardInterrupt):
@@ -259,7 +246,8 @@ def test_interrupted_run_resumes_without_recomputing_finished_samples(reference,
 
 
 @pytest.mark.integration
-def test_a_dead_worker_process_loses_only_its_batches_and_resume_completes(reference, tmp_path):
+def test_a_dead_worker_process_loses_only_its_batches_and_resume_completes(
+        reference, tmp_path, assert_same_store):
     path = tmp_path / "crashed.zarr"
     with pytest.raises(E.EnsembleIncomplete, match="resume") as info:
         E.run_ensemble(make_runner(CrashingRunner), make_spec(), path, workers=2,

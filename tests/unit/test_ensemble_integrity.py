@@ -58,13 +58,6 @@ def reference(tmp_path_factory):
     return path
 
 
-def same_values(a, b):
-    with xr.open_zarr(a) as x, xr.open_zarr(b) as y:
-        for name in x.data_vars:
-            if name != "run_time":
-                np.testing.assert_array_equal(x[name].values, y[name].values, err_msg=name)
-
-
 # ------------------------------------------------------------------------- input files
 
 
@@ -123,7 +116,7 @@ def damage(store):
         store, region={"sample": slice(12, 16)}, consolidated=False, zarr_format=2)
 
 
-def test_damaged_samples_are_reported_and_repaired(reference, tmp_path):
+def test_damaged_samples_are_reported_and_repaired(reference, tmp_path, same_values):
     store = tmp_path / "damaged.zarr"
     shutil.copytree(reference, store)
     assert not verify_store(store)
@@ -193,7 +186,7 @@ def test_a_stale_lock_of_a_dead_process_is_taken_over(reference, tmp_path):
     assert summary.computed == () and not lock_path(store).exists()
 
 
-def test_a_store_replaced_under_a_run_stops_it(reference, tmp_path):
+def test_a_store_replaced_under_a_run_stops_it(reference, tmp_path, same_values):
     shutil.copytree(reference, tmp_path / "other.zarr")
     runner = Replacing({"random": RANDOM}, length=LENGTH)
     runner.victim = tmp_path / "victim.zarr"
@@ -202,7 +195,8 @@ def test_a_store_replaced_under_a_run_stops_it(reference, tmp_path):
     same_values(reference, runner.victim)  # the replacement is left as it was
 
 
-def test_damaged_metadata_is_one_line_and_consolidated_metadata_is_repaired(reference, tmp_path):
+def test_damaged_metadata_is_one_line_and_consolidated_metadata_is_repaired(
+        reference, tmp_path, same_values):
     runner = E.StaticRunner({"random": RANDOM}, length=LENGTH)
     store = tmp_path / "meta.zarr"
     shutil.copytree(reference, store)
@@ -220,7 +214,8 @@ def test_damaged_metadata_is_one_line_and_consolidated_metadata_is_repaired(refe
         verify_store(store)
 
 
-def test_a_store_replaced_before_the_first_write_stops_the_run(reference, tmp_path, monkeypatch):
+def test_a_store_replaced_before_the_first_write_stops_the_run(
+        reference, tmp_path, monkeypatch, same_values):
     """Even between its creation and the first batch (nothing would be left to compute in the
     complete store put in its place)."""
     import vtcd.ensemble.run as run_module
