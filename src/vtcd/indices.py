@@ -167,6 +167,19 @@ def sperling_index(acc, fs: float, direction: str = "vertical",
     return SPERLING_K_CM * total**0.1 if total > 0 else 0.0
 
 
+def sperling_or_nan(acc, fs: float, direction: str = "vertical",
+                    band: tuple[float, float] = (0.5, 40.0)) -> float:
+    """:func:`sperling_index`, or NaN for a record too short for the band (under 16 samples or
+    no FFT line in it) or with non-finite values."""
+    acc = np.asarray(acc, dtype=float)
+    if acc.size < 16 or not np.all(np.isfinite(acc)):
+        return math.nan
+    try:
+        return sperling_index(acc, fs, direction, band)
+    except VtcdError:
+        return math.nan
+
+
 def sperling_index_segments(acc, fs: float, segment: float = 5.0,
                             direction: str = "vertical",
                             band: tuple[float, float] = (0.5, 40.0)) -> np.ndarray:
@@ -371,10 +384,7 @@ def summary_table(ds, *, static_wheel_load=None, vehicle: str = "passenger",
         _require_dims(da, ("time",))
         fs = sampling_rate(da)
         for label, series in _series_by_label(da):
-            try:
-                w = sperling_index(series, fs, direction, band)
-            except VtcdError:  # a record too short for the band: no index, grade "undefined"
-                w = math.nan
+            w = sperling_or_nan(series, fs, direction, band)  # NaN: grade "undefined"
             key = f"sperling_{direction}" + (f"[{label}]" if label else "")
             out[key] = {"value": w, "units": "1",
                         "description": f"Sperling ride index W, {direction} ({name})",

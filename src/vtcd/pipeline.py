@@ -260,28 +260,17 @@ def _check_coverage(raw, cfg: RunConfig, half_vehicle: float) -> None:
 
 def add_ride_indices(ds):
     """Sperling ride indices of the car-body accelerations at each position (GB 5599)."""
+    from vtcd.indices import sperling_or_nan
+
     t = ds["time"].values
     fs = 1.0 / float(np.median(np.diff(t))) if t.size > 1 else 1.0
     for comp, direction in (("z", "vertical"), ("y", "lateral")):
         acc = ds[f"carbody_acceleration_{comp}"].transpose(..., "position", "time")
         # one index per position (and sample); NaN for a record under 16 samples
         flat = acc.values.reshape(int(np.prod(acc.shape[:-1])), t.size)  # t.size may be 0
-        vals = np.array([_sperling(a, fs, direction) for a in flat]).reshape(acc.shape[:-1])
+        vals = np.array([sperling_or_nan(a, fs, direction) for a in flat])
+        vals = vals.reshape(acc.shape[:-1])
         ds[f"sperling_index_{comp}"] = (acc.dims[:-1], vals,
                                         {"units": "1", "long_name": f"Sperling ride index, "
                                          f"{direction} (GB 5599, 0.5-40 Hz)"})
     return ds
-
-
-def _sperling(acc, fs: float, direction: str) -> float:
-    """The Sperling index of one record; NaN for a record too short for the 0.5-40 Hz band
-    (under 16 samples or no FFT line in it) or with non-finite values."""
-    from vtcd.errors import VtcdError
-    from vtcd.indices import sperling_index
-
-    if acc.size < 16 or not np.all(np.isfinite(acc)):
-        return np.nan
-    try:
-        return sperling_index(acc, fs, direction)
-    except VtcdError:
-        return np.nan
