@@ -1,9 +1,9 @@
 """The CAM-stiffness map on one synthetic line: accuracy against the line's own CAM values.
 
-    python benchmarks/estimation_cam.py [LENGTH_M] [NOISE_FRACTION]
+    python benchmarks/estimation_cam.py [LENGTH_M] [NOISE_FRACTION] [SEED] [CV]
 
-A normal CAM field (CV 0.2 per pad position, independent) on the default configuration without
-random pads (`run.seed = 3`), measured by `vtcd run`'s model, white noise of a fraction of each
+A normal CAM field (CV 0.2 per pad position by default, independent) on the default
+configuration without random pads (`run.seed = 3` by default), measured by `vtcd run`'s model, white noise of a fraction of each
 rail-displacement channel's standard deviation added, then `--target cam.stiffness_z` from the
 8 rail-displacement channels.
 """
@@ -21,9 +21,9 @@ from vtcd.estimation.forward import build_forward, load_config
 from vtcd.estimation.measured import export_measured, read_measured
 
 
-def main(length: float = 30.0, noise: float = 0.05) -> dict:
-    base = [f"line.length={length:g}", "run.seed=3", "random=none"]
-    fw = build_forward(load_config(None, base + ["random.cam.stiffness_z.cv=0.2"]))
+def main(length: float = 30.0, noise: float = 0.05, seed: int = 3, cv: float = 0.2) -> dict:
+    base = [f"line.length={length:g}", f"run.seed={int(seed)}", "random=none"]
+    fw = build_forward(load_config(None, base + [f"random.cam.stiffness_z.cv={cv:g}"]))
     truth = fw.truth_fields()["cam.stiffness_z"][0]
     ds = fw.simulate("cam.stiffness_z", truth[None]).isel(sample=0)
     folder = Path(tempfile.mkdtemp())
@@ -36,7 +36,8 @@ def main(length: float = 30.0, noise: float = 0.05) -> dict:
     v, a = res.values, res.arrays
     seen = truth[np.searchsorted(fw.pad_x, a["pad_x"] - 1e-9)]
     err = a["cam_stiffness_z"] / seen - 1
-    out = {"seen_mean": float(seen.mean()), "seen_cv": float(seen.std() / seen.mean()),
+    out = {"generator_mean": fw.nominal("cam.stiffness_z"), "generator_cv": cv,
+           "seen_mean": float(seen.mean()), "seen_cv": float(seen.std() / seen.mean()),
            "mean": v["mean"], "mean_interval_90": v["mean_interval_90"], "cv": v["cv"],
            "cv_interval_90": v["cv_interval_90"], "iterations": v["iterations"],
            "n_simulations": v["n_simulations"], "wall_time_s": v["wall_time_s"],
@@ -48,5 +49,5 @@ def main(length: float = 30.0, noise: float = 0.05) -> dict:
 
 
 if __name__ == "__main__":
-    args = [float(a) for a in sys.argv[1:3]]
+    args = [float(a) for a in sys.argv[1:5]]
     main(*args)

@@ -96,7 +96,7 @@ def estimate(measured, config=None, *, assignments=(), channels=None, method: st
 
 
 def _map_method(fw, m, target, noise, cache_dir, progress, **options):
-    from vtcd.estimation.hierarchical import estimate_theta
+    from vtcd.estimation.hierarchical import estimate_theta, estimate_theta_information
     from vtcd.estimation.padmap import MapProblem, MapSettings, estimate_map
 
     if target == "cam.stiffness_z":
@@ -107,7 +107,15 @@ def _map_method(fw, m, target, noise, cache_dir, progress, **options):
     prob = MapProblem(fw, target, m, sigma=noise, settings=settings, cache_dir=cache_dir,
                       progress=progress)
     pm = estimate_map(prob)
-    th = estimate_theta(pm.stiffness, pm.cov_likelihood, pm.pad_x, fw.pad_spacing)
+    if target == "cam.stiffness_z":
+        # through the slab the data do not resolve each CAM value: theta from the map's
+        # likelihood in information form, not from moments (vtcd.estimation.hierarchical)
+        k = pm.stiffness
+        sd = np.sqrt(np.diag(pm.cov_likelihood) * np.mean(k**2))
+        th = estimate_theta_information(k, *pm.stiffness_information(), pm.pad_x,
+                                        fw.pad_spacing, sd)
+    else:
+        th = estimate_theta(pm.stiffness, pm.cov_likelihood, pm.pad_x, fw.pad_spacing)
     var = target.replace(".", "_")
     values = {"method": "map", "target": target, "family": th.family,
               "family_probabilities": th.family_probabilities, "mean": th.mean, "cv": th.cv,

@@ -87,6 +87,37 @@ def _lc_cells(m, C, R, sigmas):
     return -0.5 * (logdet + q + np.log(info)), ab / info, 1.0 / info
 
 
+def information_cells(H, b, R, sigmas):
+    """``_lc_cells`` in information form: the map's likelihood exp(-k'Hk/2 + k'b), H allowed to
+    be singular (directions the data do not see carry no information, where (J'WJ)^-1 would
+    be unbounded), the field k ~ N(mu 1, sigma^2 R), mu flat. With R = L L' and
+    L'HL = U diag(lam) U', beta = U'L'b, alpha = U'L'H1 and D = 1 + sigma^2 lam:
+
+        ln p = -1/2 sum ln D + sigma^2/2 sum beta^2 / D + l^2 / (2 P) - 1/2 ln P + const,
+        P = 1'H1 - sigma^2 sum alpha^2 / D,   l = 1'b - sigma^2 sum alpha beta / D,
+
+    P = 1'(H^-1 + sigma^2 R)^-1 1 being mu's posterior precision and l / P its mean (the
+    Gaussian integrals over z = L^-1 (k - mu 1) and then mu). Equal to ``_lc_cells`` with
+    C = H^-1 and m = H^-1 b up to one constant for all sigma."""
+    n = b.size
+    if not np.any(R - np.diag(np.diag(R))) and np.all(np.diag(R) == 1.0):
+        L = np.eye(n)
+    else:
+        L = linalg.cholesky(R + 1e-10 * np.eye(n), lower=True)
+    lam, U = np.linalg.eigh(L.T @ H @ L)
+    lam = np.maximum(lam, 0.0)
+    h1 = H @ np.ones(n)
+    beta, alpha = U.T @ (L.T @ b), U.T @ (L.T @ h1)
+    s2 = sigmas[:, None] ** 2
+    D = 1.0 + s2 * lam[None, :]
+    P = np.sum(h1) - s2[:, 0] * np.sum(alpha**2 / D, axis=1)
+    ell = np.sum(b) - s2[:, 0] * np.sum(alpha * beta / D, axis=1)
+    P = np.maximum(P, 1e-300)
+    logp = (-0.5 * np.sum(np.log(D), axis=1) + 0.5 * s2[:, 0] * np.sum(beta**2 / D, axis=1)
+            + 0.5 * ell**2 / P - 0.5 * np.log(P))
+    return logp, ell / P, 1.0 / P
+
+
 def moment_posterior(m, C, x, cv_grid=None, lc_grid=LC_GRID):
     """Grid posterior over (CV, L_c) (flat in ln CV and L_c); weights and per-cell mean
     posteriors (sigma = cv * mean(map) on the grid)."""
@@ -235,27 +266,66 @@ def estimate_theta(k_map, cov_log, x, spacing: float, rng=None, n_draws: int = 4
     lc_marg = lc_marg / lc_marg.sum()
     mu_draw, sigma_draw, lc_draw, sigma_hat = moment_draws(k_map, C, x, lc_g, lc_marg, rng,
                                                            n_draws)
-    cv_draw = sigma_draw / mu_draw
     mean = float(np.mean(k_map))
-    cv = sigma_hat / mean
-    lc = float(lc_g[np.argmax(lc_marg)])
-    n_eff_scale = 1.0 / max(1.0, lc / spacing)
-    sd = np.sqrt(np.diag(C))
-    probs, _ = family_weights(k_map, sd, mean, cv, n_eff_scale, families)
+    return _theta(k_map, np.sqrt(np.diag(C)), mean, sigma_hat / mean, lc_g, lc_marg, mu_draw,
+                  sigma_draw / mu_draw, spacing, families)
+
+
+def _theta(k_map, sd, mean, cv, lc_grid, lc_marg, mu_draw, cv_draw, spacing, families):
+    """Theta from point estimates and posterior draws: the family by ``family_weights`` on
+    the map with its per-pad sd, the PDF of that family with (mean, cv), 90 % intervals of
+    the draws (the eq.-18 ones mapped through the family), L_c at its posterior mode."""
+    lc = float(np.asarray(lc_grid)[np.argmax(lc_marg)])
+    probs, _ = family_weights(k_map, sd, mean, cv, 1.0 / max(1.0, lc / spacing), families)
     family = max(probs, key=probs.get)
     cv18 = cv_eq18_from_cv(family, cv)
     marg = make_marginal(family, mean / _mean_ratio(family, cv18), cv18)
     pdf_x = np.linspace(marg.ppf(1e-4), marg.ppf(1 - 1e-4), 401)
-    ones = np.ones(n_draws)
+    ones = np.ones(mu_draw.size)
     mean18_draw, cv18_draw = eq18_parameters(family, mu_draw, cv_draw)
     q90 = (0.05, 0.95)
     return Theta(family, probs, mean, cv, cv18, mean / _mean_ratio(family, cv18), lc,
                  tuple(_weighted_quantiles(mu_draw, ones, q90)),
                  tuple(_weighted_quantiles(cv_draw, ones, q90)),
-                 cell_quantiles(lc_g, lc_marg, q90, spacing),
+                 cell_quantiles(lc_grid, lc_marg, q90, spacing),
                  pdf_x, marg.pdf(pdf_x), float(np.std(k_map) / np.mean(k_map)),
                  tuple(_weighted_quantiles(mean18_draw, ones, q90)),
                  tuple(_weighted_quantiles(cv18_draw, ones, q90)))
+
+
+def estimate_theta_information(k_map, H, b, x, spacing: float, sd, rng=None,
+                               n_draws: int = 4000, families=FAMILIES) -> Theta:
+    """theta from the map's likelihood in information form (N/m: exp(-k'Hk/2 + k'b), see
+    ``information_cells``), for maps the data do not resolve pad by pad (the CA mortar seen
+    through the slab). The moments of ``estimate_theta`` subtract the trace of (J'WJ)^-1,
+    which such maps make unbounded; here every direction counts by its own information.
+
+    Mean, CV and correlation length: the grid posterior (flat in ln CV and L_c), mu's normal
+    posterior per cell; the estimate is the posterior median of each. Family: as in
+    ``estimate_theta``, from the map and the per-pad sd ``sd`` (with an unresolved map its
+    probabilities stay near even: the data do not tell the families apart)."""
+    k_map = np.asarray(k_map, float)
+    x = np.asarray(x, float)
+    if k_map.size < 8:
+        raise VtcdError(f"{k_map.size} pads in the map; a distribution needs at least 8 "
+                        "(measure a longer line)")
+    scale = float(np.mean(k_map))
+    Hn, bn = H * scale**2, b * scale
+    cv_grid = np.geomspace(0.002, 0.6, 600)
+    shape = (cv_grid.size, len(LC_GRID))
+    logp, mus, vs = np.empty(shape), np.empty(shape), np.empty(shape)
+    for j, lc in enumerate(LC_GRID):
+        logp[:, j], mus[:, j], vs[:, j] = information_cells(Hn, bn, triangular(x, lc), cv_grid)
+    w = np.exp(logp - logp.max())
+    w /= w.sum()
+    rng = np.random.default_rng(0) if rng is None else rng
+    cell = rng.choice(w.size, size=n_draws, p=w.ravel())
+    ci, lj = np.unravel_index(cell, shape)
+    mu_draw = scale * (mus[ci, lj] + np.sqrt(vs[ci, lj]) * rng.standard_normal(n_draws))
+    cv_draw = scale * cv_grid[ci] / mu_draw
+    mean, cv = float(np.median(mu_draw)), float(np.median(cv_draw))
+    return _theta(k_map, sd, mean, cv, LC_GRID, w.sum(axis=0), mu_draw, cv_draw, spacing,
+                  families)
 
 
 def cell_quantiles(grid, weights, qs, spacing: float) -> tuple:

@@ -81,6 +81,9 @@ class PadMap:
     fitted: dict = field(default_factory=dict)     # Z(t | k) per channel, last iterate
     measured: dict = field(default_factory=dict)
     full_log_k: np.ndarray | None = None           # ln k on every line pad (others: start)
+    information: tuple | None = None   # (H, b): the reported pads' likelihood in ln k in
+    #                                    information form, exp(-u'Hu/2 + u'b), the other pads
+    #                                    integrated out (``reported_information``)
 
     @property
     def stiffness(self) -> np.ndarray:
@@ -90,6 +93,16 @@ class PadMap:
     def stiffness_std(self) -> np.ndarray:
         """Delta-method standard deviation of k (N/m)."""
         return np.exp(self.log_k) * np.sqrt(np.diag(self.cov))
+
+    def stiffness_information(self):
+        """The likelihood's (H, b) in N/m, by the delta method about the map with the map's
+        root mean square s (as ``estimate_theta`` converts the covariance): u = ln k is
+        replaced by log_k + (k - k_map) / s."""
+        H, b = self.information
+        k = self.stiffness
+        s = float(np.sqrt(np.mean(k**2)))
+        Hk = H / s**2
+        return Hk, Hk @ k + (b - H @ self.log_k) / s
 
 
 class _Cache:
@@ -349,7 +362,7 @@ def estimate_map(problem: MapProblem, log_k_start: np.ndarray | None = None) -> 
         g = JW.T @ r - p_inv * (th - theta_p)
         A = H + np.diag(p_inv)
         fit = {c.name: sims[c.name][0] for c in problem.channels}
-        best = (score, it, line, A, H, sig, fit, g)
+        best = (score, it, line, A, H, sig, fit, g, line)
         step = np.linalg.solve(A + lam * np.diag(np.diag(A)), g)
         step = np.clip(step, -s.max_step, s.max_step)
         sd = np.sqrt(np.diag(np.linalg.inv(A)))
@@ -370,16 +383,33 @@ def estimate_map(problem: MapProblem, log_k_start: np.ndarray | None = None) -> 
             n_r = int(problem.mask.sum())
             fit = {c.name: fit[c.name] + moved[i * n_r:(i + 1) * n_r]
                    for i, c in enumerate(problem.channels)}
-            best = (score, it, line, A, H, sig, fit, g)
+            best = (score, it, line, A, H, sig, fit, g, best[8])
             break
     # the best iterate: its map, covariance and fit (its step was below tol, or the next
     # iterate fitted worse, or the budget ended)
-    _, it, line, A, H, sig, fitted, _ = best
+    _, it, line, A, H, sig, fitted, g, lin = best
     cov = np.linalg.inv(A)
     # the map's noise covariance without the weak prior on the passed pads (the nuisance
     # pads keep theirs)
     cov_like = np.linalg.inv(H + np.diag(np.where(problem.passed, 0.0, p_inv)))
     keep = np.flatnonzero(problem.reported)
+    info = reported_information(H, g, lin[act], theta_p, p_inv, problem.reported)
     return PadMap(problem.pad_x_all[act][keep], act[keep], line[act][keep],
                   cov[np.ix_(keep, keep)], cov_like[np.ix_(keep, keep)], sig, problem.n_sims,
-                  it, history, baseline, fitted, problem.y, line)
+                  it, history, baseline, fitted, problem.y, line, info)
+
+
+def reported_information(H, g, u0, theta_p, p_inv, reported):
+    """The reported pads' likelihood exp(-u'Hu/2 + u'b) in ln k, from the Gauss-Newton
+    linearisation at u0 (gradient g of the log-posterior there, prior precision p_inv around
+    theta_p): the data's part is b = H u0 + J'W r with J'W r = g + p_inv (u0 - theta_p); the
+    other pads keep their prior and are integrated out (Schur complement). Needs no inverse
+    of H, which an unresolved map makes singular."""
+    theta_p = np.broadcast_to(np.asarray(theta_p, float), u0.shape)
+    b = H @ u0 + g + p_inv * (u0 - theta_p)
+    r, n = np.flatnonzero(reported), np.flatnonzero(~reported)
+    Hn = H[np.ix_(n, n)] + np.diag(p_inv[n])
+    bn = b[n] + p_inv[n] * theta_p[n]
+    Hrn = H[np.ix_(r, n)]
+    X = np.linalg.solve(Hn, np.column_stack([Hrn.T, bn])) if n.size else np.zeros((0, r.size + 1))
+    return H[np.ix_(r, r)] - Hrn @ X[:, :-1], b[r] - Hrn @ X[:, -1]

@@ -148,3 +148,78 @@ def test_correlation_length_interval_spans_the_grid_cell_of_a_sharp_posterior():
     w[:] = 0.0
     w[0] = 1.0
     assert cell_quantiles(LC_GRID, w, (0.05, 0.95), 0.65) == pytest.approx((0.0325, 0.6175))
+
+
+def test_information_form_is_the_covariance_form_when_the_map_is_resolved():
+    """With an invertible H the information-form likelihood equals ``_lc_cells`` with
+    C = H^-1 and m = H^-1 b, up to one constant for all sigma; mu's posterior too."""
+    from vtcd.estimation.hierarchical import information_cells
+
+    rng = np.random.default_rng(5)
+    n = 15
+    x = np.arange(n) * 0.65
+    A = rng.standard_normal((n, n)) * 0.05
+    C = A @ A.T + 0.02 * np.eye(n)
+    H = np.linalg.inv(C)
+    m = 1.0 + rng.multivariate_normal(np.zeros(n), 0.1**2 * np.eye(n) + C)
+    sigmas = np.array([0.03, 0.1, 0.3])
+    for R in (np.eye(n), triangular(x, 2.0)):
+        ref, mu_ref, v_ref = _lc_cells(m, C, R, sigmas)
+        got, mu, v = information_cells(H, H @ m, R, sigmas)
+        d = got - ref
+        np.testing.assert_allclose(d - d[0], 0.0, atol=1e-7)
+        np.testing.assert_allclose(mu, mu_ref, rtol=1e-9)
+        np.testing.assert_allclose(v, v_ref, rtol=1e-7)
+
+
+def _smoothed_case(rng, n, cv, noise):
+    """A field seen only through a [1, 2, 1] / 4 moving average (the alternating pattern is
+    not seen at all, as a slab averages the CA mortar under it) plus white noise: the
+    likelihood's H = A'A / noise^2 is singular."""
+    k = 4e7 * (1 + cv * rng.standard_normal(n))
+    A = np.zeros((n - 2, n))
+    for i in range(n - 2):
+        A[i, i:i + 3] = (0.25, 0.5, 0.25)
+    y = A @ k + noise * 4e7 * rng.standard_normal(n - 2)
+    H = A.T @ A / (noise * 4e7) ** 2
+    b = A.T @ y / (noise * 4e7) ** 2
+    # the map a damped fit would give: the least-squares solution with a small ridge
+    k_map = np.linalg.solve(H + np.eye(n) / (4e7) ** 2, b + np.ones(n) / 4e7)
+    return k, k_map, H, b, np.arange(n) * 0.65
+
+
+@pytest.mark.parametrize("n_cases", [20, pytest.param(200, marks=pytest.mark.slow)])
+def test_information_form_covers_a_field_the_data_do_not_resolve(n_cases):
+    """Over repeated smoothed-and-noisy cases (the map's own pad values far off) the 90 %
+    intervals of the generator's mean and CV from the information form contain them in 90 %
+    of cases within a binomial 3-sigma band."""
+    from vtcd.estimation.hierarchical import estimate_theta_information
+
+    rng = np.random.default_rng(77)
+    hits = np.zeros(2)
+    for _ in range(n_cases):
+        _, k_map, H, b, x = _smoothed_case(rng, 120, 0.15, 0.04)
+        th = estimate_theta_information(k_map, H, b, x, 0.65, np.full(120, 0.04 * 4e7),
+                                        rng=rng, n_draws=2000, families=("normal",))
+        hits += [th.mean_interval_90[0] < 4e7 < th.mean_interval_90[1],
+                 th.cv_interval_90[0] < 0.15 < th.cv_interval_90[1]]
+    cover = hits / n_cases
+    assert np.all(np.abs(cover - 0.9) < 3 * np.sqrt(0.09 / n_cases)), cover
+
+
+def test_moments_lose_the_spread_of_an_unresolved_field_and_the_information_form_keeps_it():
+    """The same smoothed case, 600 pads: the moments subtract the trace of a nearly
+    unbounded (J'WJ)^-1 and return a CV far below the truth; the information form returns it
+    within 15 % (its 90 % half-width here is about 10 %)."""
+    from vtcd.estimation.hierarchical import estimate_theta_information
+
+    rng = np.random.default_rng(8)
+    k, k_map, H, b, x = _smoothed_case(rng, 600, 0.15, 0.04)
+    own = k.std() / k.mean()
+    info = estimate_theta_information(k_map, H, b, x, 0.65, np.full(600, 0.04 * 4e7),
+                                      families=("normal",))
+    assert info.cv == pytest.approx(own, rel=0.15)
+    # estimate_theta takes the covariance of ln k: (J'WJ)^-1 / k^2 (a tiny ridge to invert)
+    cov_log = np.linalg.inv(H + np.eye(600) * 1e-6 * np.trace(H) / 600) / np.mean(k_map**2)
+    moments = estimate_theta(k_map, cov_log, x, 0.65, families=("normal",))
+    assert moments.cv < 0.7 * own

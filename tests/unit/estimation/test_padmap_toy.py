@@ -144,3 +144,30 @@ def test_one_wheelset_maps_only_the_pads_it_passes():
     assert np.all(np.isfinite(np.diag(pm.cov_likelihood)))
     z = (pm.log_k - np.log(truth[pm.pad_index])) / np.sqrt(np.diag(pm.cov))
     assert 0.7 < np.sqrt(np.mean(z**2)) < 1.3
+
+
+def test_reported_information_is_the_marginal_likelihood_of_a_linear_model():
+    """Linear model y = J u + e: whatever the linearisation point u0, the data's information
+    vector is J'W y, and the reported pads' (H, b) are those of their marginal likelihood,
+    the other pads (with their prior) integrated out: H_r^-1 = [(J'WJ + P_n)^-1]_rr and
+    H_r^-1 b_r = [(J'WJ + P_n)^-1 (J'W y + P_n theta_p)]_r."""
+    from vtcd.estimation.padmap import reported_information
+
+    rng = np.random.default_rng(4)
+    n, n_obs = 10, 40
+    J = rng.standard_normal((n_obs, n))
+    w = rng.uniform(0.5, 2.0, n_obs)
+    y = rng.standard_normal(n_obs)
+    H = J.T @ (w[:, None] * J)
+    theta_p = np.full(n, 0.3)
+    p_inv = np.full(n, 0.25)
+    reported = np.zeros(n, bool)
+    reported[2:8] = True
+    u0 = rng.standard_normal(n)
+    g = J.T @ (w * (y - J @ u0)) - p_inv * (u0 - theta_p)
+    Hr, br = reported_information(H, g, u0, theta_p, p_inv, reported)
+    Pn = np.diag(np.where(reported, 0.0, p_inv))
+    full_cov = np.linalg.inv(H + Pn)
+    full_mean = full_cov @ (J.T @ (w * y) + Pn @ theta_p)
+    np.testing.assert_allclose(np.linalg.inv(Hr), full_cov[2:8, 2:8], rtol=1e-10)
+    np.testing.assert_allclose(np.linalg.solve(Hr, br), full_mean[2:8], rtol=1e-10)
