@@ -1,11 +1,12 @@
 """The CAM-stiffness map on one synthetic line: accuracy against the line's own CAM values.
 
-    python benchmarks/estimation_cam.py [LENGTH_M] [NOISE_FRACTION] [SEED] [CV]
+    python benchmarks/estimation_cam.py [LENGTH_M] [NOISE_FRACTION] [SEED] [CV] [VARIABLE]
 
 A normal CAM field (CV 0.2 per pad position by default, independent) on the default
-configuration without random pads (`run.seed = 3` by default), measured by `vtcd run`'s model, white noise of a fraction of each
-rail-displacement channel's standard deviation added, then `--target cam.stiffness_z` from the
-8 rail-displacement channels.
+configuration without random pads (`run.seed = 3` by default), measured by `vtcd run`'s model,
+white noise of a fraction of each channel's standard deviation added, then `--target
+cam.stiffness_z` from the 8 channels of VARIABLE (rail_displacement_z by default, or
+wheel_rail_force_z).
 """
 
 from __future__ import annotations
@@ -21,13 +22,14 @@ from vtcd.estimation.forward import build_forward, load_config
 from vtcd.estimation.measured import export_measured, read_measured
 
 
-def main(length: float = 30.0, noise: float = 0.05, seed: int = 3, cv: float = 0.2) -> dict:
+def main(length: float = 30.0, noise: float = 0.05, seed: int = 3, cv: float = 0.2,
+         variable: str = "rail_displacement_z") -> dict:
     base = [f"line.length={length:g}", f"run.seed={int(seed)}", "random=none"]
     fw = build_forward(load_config(None, base + [f"random.cam.stiffness_z.cv={cv:g}"]))
     truth = fw.truth_fields()["cam.stiffness_z"][0]
     ds = fw.simulate("cam.stiffness_z", truth[None]).isel(sample=0)
     folder = Path(tempfile.mkdtemp())
-    m = read_measured(export_measured(ds, folder / "m.csv", ["rail_displacement_z"]))
+    m = read_measured(export_measured(ds, folder / "m.csv", [variable]))
     rng = np.random.default_rng(1)
     for name, v in m.values.items():
         m.values[name] = v + noise * np.std(v) * rng.standard_normal(v.size)
@@ -49,5 +51,5 @@ def main(length: float = 30.0, noise: float = 0.05, seed: int = 3, cv: float = 0
 
 
 if __name__ == "__main__":
-    args = [float(a) for a in sys.argv[1:5]]
+    args = [float(a) for a in sys.argv[1:5]] + sys.argv[5:6]
     main(*args)

@@ -96,7 +96,8 @@ def estimate(measured, config=None, *, assignments=(), channels=None, method: st
 
 
 def _map_method(fw, m, target, noise, cache_dir, progress, **options):
-    from vtcd.estimation.hierarchical import estimate_theta, estimate_theta_information
+    from vtcd.estimation.hierarchical import (estimate_theta, estimate_theta_information,
+                                              field_posterior)
     from vtcd.estimation.padmap import MapProblem, MapSettings, estimate_map
 
     if target == "cam.stiffness_z":
@@ -112,10 +113,15 @@ def _map_method(fw, m, target, noise, cache_dir, progress, **options):
         # likelihood in information form, not from moments (vtcd.estimation.hierarchical)
         k = pm.stiffness
         sd = np.sqrt(np.diag(pm.cov_likelihood) * np.mean(k**2))
-        th = estimate_theta_information(k, *pm.stiffness_information(), pm.pad_x,
-                                        fw.pad_spacing, sd)
+        Hk, bk = pm.stiffness_information()
+        th = estimate_theta_information(k, Hk, bk, pm.pad_x, fw.pad_spacing, sd)
+        # the reported map: each value's posterior with theta as the field's prior
+        pad_k, pad_sd = field_posterior(Hk, bk, pm.pad_x, th)
+        map_note = "per-pad posterior with the estimated theta as the field's prior"
     else:
         th = estimate_theta(pm.stiffness, pm.cov_likelihood, pm.pad_x, fw.pad_spacing)
+        pad_k, pad_sd = pm.stiffness, pm.stiffness_std
+        map_note = "Gauss-Newton map (weak prior around the configuration's value)"
     var = target.replace(".", "_")
     values = {"method": "map", "target": target, "family": th.family,
               "family_probabilities": th.family_probabilities, "mean": th.mean, "cv": th.cv,
@@ -131,12 +137,12 @@ def _map_method(fw, m, target, noise, cache_dir, progress, **options):
               "cv_eq18_interval_90": list(th.cv_eq18_interval_90), "naive_cv": th.naive_cv,
               "noise_sigma": pm.sigma, "n_simulations": pm.n_simulations,
               "iterations": pm.iterations, "history": pm.history,
-              "n_pads": int(pm.pad_x.size),
+              "n_pads": int(pm.pad_x.size), "map": map_note,
               "predictive_check": predictive_check(pm),
               "prior": {"centre": prob.k0, "sd_ln": settings.prior_sd},
               "diagnostics": prior_notes(fw, target, prob.k0)}
-    arrays = {"pdf_x": th.pdf_x, "pdf": th.pdf, "pad_x": pm.pad_x, var: pm.stiffness,
-              var + "_std": pm.stiffness_std}
+    arrays = {"pdf_x": th.pdf_x, "pdf": th.pdf, "pad_x": pm.pad_x, var: pad_k,
+              var + "_std": pad_sd}
     return EstimateResult("map", target, values, arrays)
 
 

@@ -328,6 +328,21 @@ def estimate_theta_information(k_map, H, b, x, spacing: float, sd, rng=None,
                   families)
 
 
+def field_posterior(H, b, x, theta: Theta):
+    """Per-pad posterior (mean, sd; N/m) of the field given the map's likelihood in
+    information form and the estimated theta as its Gaussian prior, k ~ N(mean 1, sigma^2 R):
+    precision H + (sigma^2 R)^-1, mean by the same system with b + (sigma^2 R)^-1 mean 1.
+    Where the data resolve a pad it keeps the map's value; where they do not (through the
+    slab) it shrinks towards the mean by the estimated spread instead of by the map's weak
+    start prior, and its sd is that of the field there."""
+    sigma = theta.cv * theta.mean
+    R = triangular(np.asarray(x, float), theta.correlation_length) + 1e-8 * np.eye(b.size)
+    P = np.linalg.inv(sigma**2 * R)
+    A = H + P
+    mean = np.linalg.solve(A, b + P @ np.full(b.size, theta.mean))
+    return mean, np.sqrt(np.diag(np.linalg.inv(A)))
+
+
 def cell_quantiles(grid, weights, qs, spacing: float) -> tuple:
     """Quantiles of a grid posterior read as a histogram: each grid point's mass spread
     evenly over its cell (half-way to its neighbours; the first cell, L_c = 0, reaches one pad

@@ -223,3 +223,19 @@ def test_moments_lose_the_spread_of_an_unresolved_field_and_the_information_form
     cov_log = np.linalg.inv(H + np.eye(600) * 1e-6 * np.trace(H) / 600) / np.mean(k_map**2)
     moments = estimate_theta(k_map, cov_log, x, 0.65, families=("normal",))
     assert moments.cv < 0.7 * own
+
+
+def test_field_posterior_of_an_unresolved_field_is_closer_and_calibrated():
+    """The smoothed case: the per-pad posterior under the estimated theta is closer to the
+    true pads than the ridge map (the unseen alternating part shrinks by the field's spread),
+    and its sd is calibrated: standardised errors RMS within 15 % of 1 over 600 pads."""
+    from vtcd.estimation.hierarchical import estimate_theta_information, field_posterior
+
+    rng = np.random.default_rng(9)
+    k, k_map, H, b, x = _smoothed_case(rng, 600, 0.15, 0.04)
+    th = estimate_theta_information(k_map, H, b, x, 0.65, np.full(600, 0.04 * 4e7),
+                                    families=("normal",))
+    mean, sd = field_posterior(H, b, x, th)
+    rmse = lambda v: np.sqrt(np.mean((v / k - 1) ** 2))   # noqa: E731
+    assert rmse(mean) < 0.8 * rmse(k_map)
+    assert np.sqrt(np.mean(((mean - k) / sd) ** 2)) == pytest.approx(1.0, abs=0.15)
