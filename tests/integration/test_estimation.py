@@ -123,6 +123,34 @@ def test_sbi_on_the_coupled_model_reuses_its_bank(tmp_path):
 
 
 @pytest.mark.slow
+def test_cam_distribution_under_noise_from_a_map_the_slab_smooths(tmp_path):
+    """30 m, CAM normal CV 0.1 per pad position, 5 % white noise on the 8 rail-displacement
+    channels: the per-position CAM is not resolved through the slab, but the information-form
+    hierarchical step must still return the generator's CV and mean inside its 90 % intervals
+    and the line's own CV within 20 % (the moments returned CV 0.05 with interval 0-0.28 on
+    such a case); the reported map (each value's posterior under the estimate) closer to the
+    truth than the line's mean is (RMSE below 0.6 of the line's own CV; measured 0.36)."""
+    base = ["line.length=30", "run.seed=7", "random=none"]
+    fw = build_forward(load_config(None, base + ["random.cam.stiffness_z.cv=0.1"]))
+    truth = fw.truth_fields()["cam.stiffness_z"][0]
+    ds = fw.simulate("cam.stiffness_z", truth[None]).isel(sample=0)
+    m = read_measured(export_measured(ds, tmp_path / "m.csv", ["rail_displacement_z"]))
+    rng = np.random.default_rng(1)
+    for n, v in m.values.items():
+        m.values[n] = v + 0.05 * np.std(v) * rng.standard_normal(v.size)
+    res = estimate(m, None, assignments=base, target="cam.stiffness_z",
+                   cache_dir=tmp_path / "cache")
+    v, a = res.values, res.arrays
+    seen = truth[np.searchsorted(fw.pad_x, a["pad_x"] - 1e-9)]
+    generator = fw.nominal("cam.stiffness_z")
+    assert v["mean_interval_90"][0] < generator < v["mean_interval_90"][1]
+    assert v["cv_interval_90"][0] < 0.1 < v["cv_interval_90"][1]
+    assert v["cv"] == pytest.approx(seen.std() / seen.mean(), rel=0.2)
+    rmse = np.sqrt(np.mean((a["cam_stiffness_z"] / seen - 1) ** 2))
+    assert rmse < 0.6 * seen.std() / seen.mean()
+
+
+@pytest.mark.slow
 def test_cam_map_converges_on_a_noise_free_case(tmp_path):
     """The CAM under the slab, noise-free and without irregularity: the map (adaptive damping,
     the wider window) must reproduce the CAM field under the record, and the hierarchical step
