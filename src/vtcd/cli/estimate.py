@@ -70,7 +70,8 @@ def _noise_values(noise):
 @click.argument("measured", type=click.Path(dir_okay=False, path_type=Path))
 @click.argument("config", required=False, type=click.Path(dir_okay=False, path_type=Path))
 @click.option("--channel", "channels", multiple=True, metavar="NAME",
-              help="Use only these channels (repeatable), e.g. rail_displacement_z_w1_left.")
+              help="Use only these channels (repeatable), e.g. rail_displacement_z_w1_left, "
+                   "or a variable's name for all its channels, e.g. rail_displacement_z.")
 @click.option("--method", default="map", show_default=True,
               type=click.Choice(["map", "paper", "sbi"]),
               help="map: per-pad Gauss-Newton map + hierarchical theta; paper: Section 3; "

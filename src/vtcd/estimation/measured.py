@@ -53,7 +53,13 @@ class Measured:
     source: str = ""
 
     def select(self, names) -> "Measured":
-        names = list(names)
+        """The channels named; a variable's name (e.g. ``rail_displacement_z``) stands for all
+        of its channels in the data."""
+        def expand(n):
+            found = [k for k in self.values if k.startswith(n + "_w")] if n in VARIABLES else []
+            return found or [n]
+
+        names = list(dict.fromkeys(c for n in names for c in expand(n)))
         missing = [n for n in names if n not in self.values]
         if missing:
             raise MeasuredError(f"channel {missing[0]!r} is not in {self.source or 'the data'}; "

@@ -116,3 +116,14 @@ def test_a_pandas_index_column_is_ignored(tmp_path):
     m = read_measured(p)
     np.testing.assert_allclose(m.x, x)
     np.testing.assert_allclose(m.values["rail_displacement_z_w1_left"], 8e-4 + 1e-6 * x)
+
+
+def test_a_variable_name_selects_all_its_channels(tmp_path):
+    m = read_measured(export_measured(_run_like(), tmp_path / "m.csv"))
+    got = m.select(["wheel_rail_force_z", "rail_displacement_z_w2_left"])
+    assert [c.name for c in got.channels] == (
+        ["rail_displacement_z_w2_left"]
+        + [f"wheel_rail_force_z_w{w}_{s}" for w in (1, 2, 3, 4) for s in ("left", "right")])
+    only = read_measured(export_measured(_run_like(), tmp_path / "d.csv", ["rail_displacement_z"]))
+    with pytest.raises(MeasuredError, match="'wheel_rail_force_z' is not in"):
+        only.select(["wheel_rail_force_z"])
