@@ -140,7 +140,7 @@ def _map_method(fw, m, target, noise, cache_dir, progress, **options):
               "n_pads": int(pm.pad_x.size), "map": map_note,
               "predictive_check": predictive_check(pm),
               "prior": {"centre": prob.k0, "sd_ln": settings.prior_sd},
-              "diagnostics": prior_notes(fw, target, prob.k0)}
+              "diagnostics": prior_notes(fw, target, prob.k0) + list(th.notes)}
     arrays = {"pdf_x": th.pdf_x, "pdf": th.pdf, "pad_x": pm.pad_x, var: pad_k,
               var + "_std": pad_sd}
     return EstimateResult("map", target, values, arrays)

@@ -50,6 +50,7 @@ class Theta:
     naive_cv: float                  # spread of the map alone (no noise deconvolution)
     mean_eq18_interval_90: tuple = (np.nan, np.nan)   # the chosen family's eq.-18 parameters
     cv_eq18_interval_90: tuple = (np.nan, np.nan)
+    notes: tuple = ()                # what the data could not tell
 
     def as_dict(self) -> dict:
         d = dict(self.__dict__)
@@ -302,8 +303,9 @@ def estimate_theta_information(k_map, H, b, x, spacing: float, sd, rng=None,
 
     Mean, CV and correlation length: the grid posterior (flat in ln CV and L_c), mu's normal
     posterior per cell; the estimate is the posterior median of each. Family: as in
-    ``estimate_theta``, from the map and the per-pad sd ``sd`` (with an unresolved map its
-    probabilities stay near even: the data do not tell the families apart)."""
+    ``estimate_theta``, from the map and the per-pad sd ``sd``, unless the median sd exceeds
+    the field's estimated spread: then the values are not resolved one by one, the families
+    are given even odds and ``notes`` says so."""
     k_map = np.asarray(k_map, float)
     x = np.asarray(x, float)
     if k_map.size < 8:
@@ -324,8 +326,16 @@ def estimate_theta_information(k_map, H, b, x, spacing: float, sd, rng=None,
     mu_draw = scale * (mus[ci, lj] + np.sqrt(vs[ci, lj]) * rng.standard_normal(n_draws))
     cv_draw = scale * cv_grid[ci] / mu_draw
     mean, cv = float(np.median(mu_draw)), float(np.median(cv_draw))
-    return _theta(k_map, sd, mean, cv, LC_GRID, w.sum(axis=0), mu_draw, cv_draw, spacing,
-                  families)
+    th = _theta(k_map, sd, mean, cv, LC_GRID, w.sum(axis=0), mu_draw, cv_draw, spacing,
+                families)
+    ratio = float(np.median(sd)) / (cv * mean)
+    if ratio > 1.0:
+        # each value's own noise exceeds the field's spread: the map holds the spread (above),
+        # not the shape of the values' distribution, so the families stay at even odds
+        th.family_probabilities = {k: 1.0 / len(families) for k in families}
+        th.notes = (f"family not identified: the map's per-value noise is {ratio:.2g} x the "
+                    f"field's spread (families at even odds; the PDF drawn as {th.family})",)
+    return th
 
 
 def field_posterior(H, b, x, theta: Theta):

@@ -20,8 +20,9 @@ def result_figures(res, folder, truth_x=None, truth=None) -> list[Path]:
     if var in a:
         fig, ax = plt.subplots(figsize=(9, 3.2))
         k, s = np.asarray(a[var]), np.asarray(a[var + "_std"])
+        # one box per pad: a band joined from pad to pad reads as covering its neighbours
         ax.fill_between(a["pad_x"], (k - Z90 * s) / 1e6, (k + Z90 * s) / 1e6, alpha=0.3,
-                        label="90 % band")
+                        step="mid", label="90 % band")
         ax.plot(a["pad_x"], k / 1e6, ".-", lw=0.8, ms=3, label="estimate")
         if truth is not None:
             ax.plot(truth_x, np.asarray(truth) / 1e6, "k.", ms=3, label="truth")

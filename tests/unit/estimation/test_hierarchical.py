@@ -239,3 +239,17 @@ def test_field_posterior_of_an_unresolved_field_is_closer_and_calibrated():
     rmse = lambda v: np.sqrt(np.mean((v / k - 1) ** 2))   # noqa: E731
     assert rmse(mean) < 0.8 * rmse(k_map)
     assert np.sqrt(np.mean(((mean - k) / sd) ** 2)) == pytest.approx(1.0, abs=0.15)
+
+
+def test_families_stay_at_even_odds_when_no_value_is_resolved():
+    """Per-value noise above the field's spread: the spread is still estimated, the family
+    is not, and a note says so."""
+    from vtcd.estimation.hierarchical import estimate_theta_information
+
+    rng = np.random.default_rng(10)
+    _, k_map, H, b, x = _smoothed_case(rng, 200, 0.15, 0.04)
+    th = estimate_theta_information(k_map, H, b, x, 0.65, np.full(200, 0.5 * 4e7))
+    assert set(th.family_probabilities.values()) == {1 / 3}
+    assert th.notes and "family not identified" in th.notes[0]
+    resolved = estimate_theta_information(k_map, H, b, x, 0.65, np.full(200, 0.01 * 4e7))
+    assert not resolved.notes and max(resolved.family_probabilities.values()) > 1 / 3
