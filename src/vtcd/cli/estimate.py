@@ -12,6 +12,7 @@ from pathlib import Path
 import click
 
 from vtcd.cli.common import overwrite_option, set_option
+from vtcd.estimation.forward import TARGETS
 
 
 class _DefaultCommandGroup(click.Group):
@@ -79,7 +80,7 @@ def _noise_values(noise):
 @click.option("--noise", multiple=True, metavar="SIGMA|VAR=SIGMA",
               help="Measurement noise standard deviation (SI); default: from the residual.")
 @click.option("--target", default="pad.stiffness_z", show_default=True,
-              type=click.Choice(["pad.stiffness_z", "cam.stiffness_z"]))
+              type=click.Choice(TARGETS))
 @click.option("-o", "--output", type=click.Path(path_type=Path), default=None,
               help="Write the result as netCDF (.nc).")
 @overwrite_option
@@ -167,10 +168,12 @@ def _summary(res, output):
 @click.option("--methods", default="map", show_default=True,
               help="Comma-separated methods to check (map, paper, sbi).")
 @click.option("--seed", type=int, default=2026, show_default=True)
+@click.option("--target", default="pad.stiffness_z", show_default=True,
+              type=click.Choice(TARGETS), help="Track parameter whose distribution the truths draw and the methods estimate.")
 @click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path),
               default=Path("results/estimate-check"), show_default=True)
 @click.option("--quiet", is_flag=True)
-def check(cases, noise, length, variable, methods, seed, out_dir, quiet):
+def check(cases, noise, length, variable, methods, seed, target, out_dir, quiet):
     """Blind checks: truths from a broad prior, measurements from a finer model (half the time
     step, a longer window) plus noise, every method on each case."""
     from vtcd.estimation.check import run_checks
@@ -184,5 +187,5 @@ def check(cases, noise, length, variable, methods, seed, out_dir, quiet):
     progress = None if quiet else (lambda msg: click.echo(msg, err=True))
     table = run_checks(cases, noise, length, list(variable) or None,
                        [m.strip() for m in methods.split(",") if m.strip()], seed, out_dir,
-                       progress=progress)
+                       progress=progress, target=target)
     click.echo(table)

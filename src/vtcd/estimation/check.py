@@ -1,7 +1,7 @@
 """Blind checks: hidden truths from a broad prior, measurements from a finer model plus noise.
 
-Each case draws a family (normal, log-normal, uniform; eq. 18), a mean parameter in 2-6e7 N/m,
-a CV parameter in 0.03-0.3 and a correlation length in 0-5 m, simulates the line with half the
+Each case draws a family (normal, log-normal, uniform; eq. 18), a mean parameter in 2-6e7 N/m
+(for another target than the pads, 0.5-1.5 times its nominal value), a CV parameter in 0.03-0.3 and a correlation length in 0-5 m, simulates the line with half the
 time step and a 50 % longer track window (the estimators' own model is the default one: this is
 the model mismatch), exports the measured channels, adds white noise of a given fraction of
 each channel's standard deviation, and runs every method from the configuration with the
@@ -27,11 +27,14 @@ from vtcd.fields import make_marginal
 
 PRIOR = {"families": ("normal", "lognormal", "uniform"), "mean": (2e7, 6e7),
          "cv": (0.03, 0.3), "correlation_length": (0.0, 5.0)}
+# the pad prior's mean range as a fraction of the nominal 4e7 N/m; another target (the CA
+# mortar's 2.4e8 N/m) draws its means over the same fractions of its own nominal value
+MEAN_FRACTIONS = (0.5, 1.5)
 
 
-def draw_truth(rng) -> dict:
+def draw_truth(rng, mean_range=PRIOR["mean"]) -> dict:
     return {"distribution": str(rng.choice(PRIOR["families"])),
-            "mean": float(rng.uniform(*PRIOR["mean"])), "cv": float(rng.uniform(*PRIOR["cv"])),
+            "mean": float(rng.uniform(*mean_range)), "cv": float(rng.uniform(*PRIOR["cv"])),
             "correlation_length": float(rng.uniform(*PRIOR["correlation_length"]))}
 
 
@@ -62,16 +65,18 @@ def irregularity_file(length: float, seed: int, path: Path, before: float = 120.
 
 
 def synthetic_measurement(truth: dict, length: float, seed: int, noise: float, folder: Path,
-                          rng, irregularity: Path) -> tuple[Path, np.ndarray, np.ndarray]:
-    """Finer-model measurement of a truth: CSV path, pad positions and the true field."""
+                          rng, irregularity: Path, target: str = "pad.stiffness_z"
+                          ) -> tuple[Path, np.ndarray, np.ndarray]:
+    """Finer-model measurement of a truth of ``target`` (the other parameters uniform at their
+    nominal values): CSV path, pad positions and the true field."""
     base = _settings(length, seed, irregularity)
-    cfg = load_config(None, base + [f"pad.stiffness_z={truth['mean']:.6g}", "run.dt=2.5e-5",
+    cfg = load_config(None, base + [f"{target}={truth['mean']:.6g}", "run.dt=2.5e-5",
                                     "record.every=20", "line.window_slabs=12"])
     table = {k: truth[k] for k in ("distribution", "cv", "correlation_length")}
-    cfg = cfg.replace(random=(RandomTable.from_table("pad.stiffness_z", table),))
+    cfg = cfg.replace(random=(RandomTable.from_table(target, table),))
     fw = build_forward(cfg)
-    field = fw.truth_fields()["pad.stiffness_z"][0]
-    ds = fw.simulate("pad.stiffness_z", field[None]).isel(sample=0)
+    field = fw.truth_fields()[target][0]
+    ds = fw.simulate(target, field[None]).isel(sample=0)
     path = export_measured(ds, folder / "measured.csv")
     m = read_measured(path)
     for name, v in m.values.items():
@@ -122,29 +127,34 @@ def score(res, truth: dict, pad_x, field) -> dict:
     seen = field[(pad_x >= lo - 1e-9) & (pad_x <= hi + 1e-9)]
     out["field_mean_error"] = v["mean"] / seen.mean() - 1
     out["field_cv_error"] = v["cv"] / (seen.std() / seen.mean()) - 1
-    if "pad_stiffness_z" in res.arrays:
+    var = res.target.replace(".", "_")
+    if var in res.arrays:
         idx = np.searchsorted(pad_x, res.arrays["pad_x"] - 1e-9)
-        err = res.arrays["pad_stiffness_z"] / field[idx] - 1
+        err = res.arrays[var] / field[idx] - 1
         out["pad_rmse"] = float(np.sqrt(np.mean(err**2)))
     return out
 
 
 def run_checks(n_cases: int, noise: float, length: float, variables, methods, seed: int,
-               out_dir, progress=None) -> str:
+               out_dir, progress=None, target: str = "pad.stiffness_z") -> str:
     """All cases x variables x methods; writes results.json, a table and a figure."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     rng = np.random.default_rng(seed)
     variables = variables or ["rail_displacement_z", "wheel_rail_force_z"]
+    mean_range = PRIOR["mean"]
+    if target != "pad.stiffness_z":
+        nominal = build_forward(load_config(None, _settings(length, seed))).nominal(target)
+        mean_range = tuple(f * nominal for f in MEAN_FRACTIONS)
     rows = []
     for case in range(n_cases):
-        truth = draw_truth(rng)
+        truth = draw_truth(rng, mean_range)
         folder = out_dir / f"case{case}"
         folder.mkdir(exist_ok=True)
         t0 = time.perf_counter()
         irr = irregularity_file(length, seed + case, folder / "irregularity.csv")
         path, pad_x, field = synthetic_measurement(truth, length, seed + case, noise, folder,
-                                                   rng, irr)
+                                                   rng, irr, target)
         if progress:
             progress(f"case {case}: truth {truth} measured in {time.perf_counter() - t0:.0f} s")
         m_all = read_measured(path)
@@ -154,7 +164,7 @@ def run_checks(n_cases: int, noise: float, length: float, variables, methods, se
                 kw = {"n_samples": 8, "segments": 4, "diagnose": False} if method == "paper" \
                     else {}
                 res = estimate(m, None, assignments=_settings(length, seed + case, irr),
-                               method=method, cache_dir=out_dir / "cache", **kw)
+                               method=method, target=target, cache_dir=out_dir / "cache", **kw)
                 row = {"case": case, "variable": var, "method": method, "truth": truth,
                        **score(res, truth, pad_x, field)}
                 rows.append(row)

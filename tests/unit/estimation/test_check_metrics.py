@@ -27,3 +27,14 @@ def test_truths_come_from_the_broad_prior():
     assert {x["distribution"] for x in t} == {"normal", "lognormal", "uniform"}
     assert all(2e7 <= x["mean"] <= 6e7 and 0.03 <= x["cv"] <= 0.3 and
                0 <= x["correlation_length"] <= 5 for x in t)
+
+
+def test_another_targets_truths_span_the_same_fractions_of_its_nominal_value():
+    from vtcd.estimation.check import MEAN_FRACTIONS, PRIOR
+
+    assert tuple(f * 4e7 for f in MEAN_FRACTIONS) == pytest.approx(PRIOR["mean"])
+    rng = np.random.default_rng(1)
+    cam = (MEAN_FRACTIONS[0] * 2.4e8, MEAN_FRACTIONS[1] * 2.4e8)
+    t = [draw_truth(rng, cam) for _ in range(50)]
+    assert all(1.2e8 <= x["mean"] <= 3.6e8 for x in t)
+    assert max(x["mean"] for x in t) > 3e8 and min(x["mean"] for x in t) < 1.6e8
