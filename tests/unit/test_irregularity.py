@@ -209,10 +209,18 @@ def test_interpolation_and_the_coupled_equations_table_agree():
     irr = ir.synthesize("german-low", 40.0, 0.1, 1.0, 120.0, seed=4)
     xg = irr.x[5:9]
     np.testing.assert_allclose(irr.interp(xg, "z_left"), irr.z("left")[5:9], rtol=1e-12)
-    xm = 0.5 * (irr.x[:-1] + irr.x[1:])
-    np.testing.assert_allclose(irr.interp(xm, "gauge"), 0.5 * (irr.gauge[:-1] + irr.gauge[1:]))
-    slope = irr.interp(xm, "vertical", derivative=True)
-    np.testing.assert_allclose(slope, np.diff(irr.vertical) / irr.dx)
+    # at the midpoints of the inner cells the cubic with central-difference slopes is
+    # (-g[k-1] + 9 g[k] + 9 g[k+1] - g[k+2]) / 16, its slope (11 (g[k+1] - g[k]) - (g[k+2] -
+    # g[k-1])) / (8 dx)
+    xm = 0.5 * (irr.x[1:-2] + irr.x[2:-1])
+    g = irr.gauge
+    np.testing.assert_allclose(irr.interp(xm, "gauge"),
+                               (-g[:-3] + 9 * g[1:-2] + 9 * g[2:-1] - g[3:]) / 16,
+                               rtol=1e-9, atol=1e-15)
+    v = irr.vertical
+    np.testing.assert_allclose(irr.interp(xm, "vertical", derivative=True),
+                               (11 * (v[2:-1] - v[1:-2]) - (v[3:] - v[:-3])) / (8 * irr.dx),
+                               rtol=1e-9, atol=1e-12)
     with pytest.raises(VtcdError, match="outside"):
         irr.interp([41.0])
     shift = 28.6  # user line coordinates -> the simulation's internal ones

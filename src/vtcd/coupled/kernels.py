@@ -91,11 +91,21 @@ def _at(data, side, r, k, w):
 
 @numba.njit(cache=True)
 def _irr(x0, dx, arr, side, x):
-    """Irregularity of one rail at x and its slope d/dx (linear interpolation)."""
-    k, w = _grid(x0, dx, arr.shape[1], x)
-    val = arr[side, k] * (1.0 - w) + arr[side, k + 1] * w
-    slope = (arr[side, k + 1] - arr[side, k]) / dx
-    return val, slope
+    """Irregularity of one rail at x and its slope d/dx: the cubic Hermite interpolant with
+    central-difference slopes at the points, one-sided at the ends (continuous slope; as
+    ``vtcd.irregularity.grid.on_grid``)."""
+    n = arr.shape[1]
+    k, w = _grid(x0, dx, n, x)
+    z0, z1 = arr[side, k], arr[side, k + 1]
+    lo, hi = max(k - 1, 0), min(k + 2, n - 1)
+    m0 = (z1 - arr[side, lo]) / (k + 1 - lo)
+    m1 = (arr[side, hi] - z0) / (hi - k)
+    u = 1.0 - w
+    val = (1.0 + 2.0 * w) * u * u * z0 + w * u * u * m0 + w * w * (3.0 - 2.0 * w) * z1 \
+        + w * w * (w - 1.0) * m1
+    slope = 6.0 * w * (w - 1.0) * (z0 - z1) + (3.0 * w - 1.0) * (w - 1.0) * m0 \
+        + w * (3.0 * w - 2.0) * m1
+    return val, slope / dx
 
 
 @numba.njit(cache=True)

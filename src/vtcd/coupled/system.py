@@ -20,6 +20,7 @@ from vtcd.contact.wheelrail import F as TF
 from vtcd.contact.wheelrail import T_NP as TF_NP
 from vtcd.contact.wheelrail import WheelRailTables
 from vtcd.coupled.variables import FIELD_SIDE, O, OUT
+from vtcd.irregularity import grid as irregularity_grid
 from vtcd.track.operator import STATION_KEYS, TrackOperator
 from vtcd.vehicle.model import Vehicle
 from vtcd.vehicle.yaw_damper import damping_without, maxwell_dampers
@@ -41,17 +42,11 @@ class RailIrregularity:
         return RailIrregularity(0.0, max(length, 1.0), np.zeros((2, 2)), np.zeros((2, 2)))
 
     def at(self, x):
-        """(z, y, dz/dx, dy/dx) at line positions x (any shape), per side: (2, ...)."""
-        n = self.z.shape[1]
-        t = np.clip((np.asarray(x, float) - self.x0) / self.dx, 0.0, n - 1 - 1e-12)
-        k = t.astype(int)
-        w = t - k
-        out = []
-        for arr in (self.z, self.y):
-            out.append(arr[:, k] * (1 - w) + arr[:, k + 1] * w)
-        for arr in (self.z, self.y):
-            out.append((arr[:, k + 1] - arr[:, k]) / self.dx)
-        return out
+        """(z, y, dz/dx, dy/dx) at line positions x (any shape), per side: (2, ...); cubic
+        between the grid points with a continuous slope (``vtcd.irregularity.grid``)."""
+        z, dz = irregularity_grid.on_grid(self.z, self.x0, self.dx, x)
+        y, dy = irregularity_grid.on_grid(self.y, self.x0, self.dx, x)
+        return [z, y, dz, dy]
 
 
 class CoupledSystem:

@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from vtcd.errors import VtcdError
+from vtcd.irregularity.grid import on_grid
 from vtcd.irregularity.spectra import (
     COMPONENTS,
     DEFAULT_WAVELENGTH_MAX,
@@ -44,8 +45,8 @@ class Irregularity:
     """The four irregularities (m) of a line sampled on a uniform grid ``x`` (m).
 
     Per-rail values: ``z(side)`` / ``y(side)`` (see the module docstring for signs), or all at
-    once from :meth:`rails`. :meth:`interp` interpolates linearly at any x inside the grid;
-    :meth:`on_rails` gives the per-rail table that the coupled equations read.
+    once from :meth:`rails`. :meth:`interp` interpolates (cubic, continuous slope) at any x
+    inside the grid; :meth:`on_rails` gives the per-rail table that the coupled equations read.
     ``attrs`` holds provenance (spectrum, seed, band, file).
     """
 
@@ -127,9 +128,10 @@ class Irregularity:
                         f"{', '.join(QUANTITIES)}")
 
     def interp(self, x, quantity: str = "vertical", derivative: bool = False) -> np.ndarray:
-        """Linear interpolation of a quantity (see :meth:`values`) at positions x (m), or, with
-        ``derivative=True``, its slope d/dx (the piecewise-constant slope of that
-        interpolant; multiply by the speed for a rate). x must lie on the grid's span."""
+        """A quantity (see :meth:`values`) at positions x (m), or, with ``derivative=True``,
+        its slope d/dx (multiply by the speed for a rate): the cubic interpolant with a
+        continuous slope that the coupled equations read (:mod:`vtcd.irregularity.grid`).
+        x must lie on the grid's span."""
         xq = np.asarray(x, dtype=float)
         lo, hi = self.x0, float(self.x[-1])
         tol = 1e-9 * max(1.0, abs(lo), abs(hi))
@@ -137,11 +139,8 @@ class Irregularity:
                         or not np.all(np.isfinite(xq))):
             raise VtcdError(f"irregularity asked at x outside [{lo:g}, {hi:g}] m (or not finite);"
                             " synthesise or read a longer line")
-        v = self.values(quantity)
-        if not derivative:
-            return np.interp(xq, self.x, v)
-        i = np.clip(np.floor((xq - lo) / self.dx).astype(int), 0, self.n - 2)
-        return (v[i + 1] - v[i]) / self.dx
+        value, slope = on_grid(self.values(quantity), lo, self.dx, xq)
+        return slope if derivative else value
 
     def on_rails(self, shift: float = 0.0):
         """The per-rail form the coupled equations read (:class:`vtcd.coupled.system.RailIrregularity`,
@@ -217,8 +216,9 @@ def synthesize(spectrum: str | Spectrum = "tbt3352", length: float = 1000.0,
     realisations with the same phases. ``attrs['variance_target']`` is the band
     integral of S and ``attrs['variance_synthesised']`` the sum of the harmonic variances, which
     equals the target unless the band reaches the Nyquist frequency 1/(2 dx). Requires
-    dx <= wavelength_min / 2 (dx <= wavelength_min / 8 keeps linear interpolation of the
-    shortest waves within about 8 %).
+    dx <= wavelength_min / 2 (dx <= wavelength_min / 8 keeps the cubic interpolation that the
+    coupled equations read, :mod:`vtcd.irregularity.grid`, within about 1 % of the shortest
+    waves' amplitude, and their slope within 10 %).
     """
     spec = get_spectrum(spectrum)
     f1, f2 = _band(wavelength_min, wavelength_max)
