@@ -13,6 +13,12 @@ hides changes below it).
 Prints, per shift, the largest change of the vertical and lateral wheel-rail forces P and Q
 over all steps and wheels, relative to each force's largest magnitude, and the first step at
 which the change exceeds 1e-9.
+
+    ... --through-shift [--length 9] [--shifts 1e-10,-1e-11,-1e-10,-5e-10]
+
+runs ``Simulation.run`` over a length that takes the cyclic window through its first shift
+(at 6.5 m, the car landing exactly on the shift position) and compares the recorded forces
+(float32: changes below about 1e-7 read as round-off) and rail accelerations under the wheels.
 """
 
 from __future__ import annotations
@@ -49,12 +55,16 @@ def main(argv=None):
     ap.add_argument("--backend", default="numba", choices=("numba", "numpy"))
     ap.add_argument("--smooth", action="store_true", help="no irregularity")
     ap.add_argument("--shifts", default="1e-14,1e-12,1e-10", help="m, comma-separated")
+    ap.add_argument("--through-shift", action="store_true",
+                    help="whole runs through the first window shift (recorded forces)")
     args = ap.parse_args(argv)
     sets = ["random=none", f"run.backend={args.backend}", f"line.length={args.length}",
-            "line.run_in=0"]
+            "line.run_in=0", "record.every=1"]
     if args.smooth:
         sets.append("irregularity.spectrum=none")
     sim = vtcd.build(set=sets).simulation
+    if args.through_shift:
+        return through_shift(sim, [float(v) for v in args.shifts.split(",")])
     s = sim.settings
     n_steps = int(np.ceil(args.length / (s.speed * s.dt)))
     if sim.x_start + args.length > s.window_slabs * sim.pitch / 2 + sim.pitch:
@@ -74,6 +84,28 @@ def main(argv=None):
             line.append(f"max |d{name}| / max |{name}| = {change.max():.2e}")
         line.append(f"first step over 1e-9: {first if first < n_steps else 'none'}")
         print("  ".join(line))
+
+
+def through_shift(sim, shifts):
+    """Recorded responses of whole runs started ``shifts`` m further on, against the run from
+    the default start."""
+    x0 = sim.x_start
+    names = ("wheel_rail_force_z", "wheel_rail_force_y", "rail_acceleration_z")
+    ref = sim.run(n_samples=1)
+    print(f"{sim.settings.backend}: whole runs of {sim.n_steps} steps from x = {x0:g} m, "
+          f"{len(sim.window_firsts())} track windows")
+    for shift in shifts:
+        sim.x_start = x0 + shift
+        ds = sim.run(n_samples=1)
+        line = [f"shift {shift:9.1e} m:"]
+        for name in names:
+            a, b = (np.asarray(d[name].values[0], dtype=float) for d in (ref, ds))
+            change = np.abs(a - b).reshape(a.shape[0], -1).max(axis=1) / np.abs(a).max()
+            over = np.flatnonzero(change > 1e-6)
+            line.append(f"{name} {change.max():.1e}"
+                        + (f" (from step {over[0]})" if over.size else ""))
+        print("  ".join(line))
+    sim.x_start = x0
 
 
 if __name__ == "__main__":

@@ -62,3 +62,20 @@ def test_a_picometre_shift_of_the_line_changes_the_forces_by_round_off_only(
     for name in ("wheel_rail_force_z", "wheel_rail_force_y"):
         a, b = (ds[name].values.astype(float) for ds in runs)
         assert np.abs(a - b).max() < 1e-6 * np.abs(a).max(), name
+
+
+def test_a_start_just_short_of_the_window_shift_position_shifts_at_the_same_step(
+        vehicle, tables, track_params):
+    """The car starts at a slab joint and lands on the window's shift position after 1560
+    steps; started 1e-10 m short of it, the run shifts its window at the same step, so the
+    recorded responses through the shift agree to their resolution."""
+    runs = []
+    for shift in (0.0, -1e-10):
+        sim = Simulation(vehicle, track_params, tables, tbt3352(200.0),
+                         RunSettings(length=7.0, run_in=0.0, record_every=4))
+        sim.x_start += shift
+        assert len(sim.window_firsts()) == 2
+        runs.append(sim.run().isel(sample=0))
+    for name in ("wheel_rail_force_z", "wheel_rail_force_y", "rail_acceleration_z"):
+        a, b = (ds[name].values.astype(float) for ds in runs)
+        assert np.abs(a - b).max() < 1e-6 * np.abs(a).max(), name

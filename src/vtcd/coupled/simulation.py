@@ -87,6 +87,13 @@ STATIC_SETTLE_TOL = 5e-3
 # the tangent and the round-off (1e-16 of 1e5 N over 2e-7) far below it
 STATIC_TANGENT = "difference"
 CONTACT_DIFFERENCE_STEP = 1e-7
+# the cyclic window shifts once the car is within this distance (m) of the shift position: the
+# running sum of the position's steps strays from the exact multiple by round-off (1e-11 m
+# over 1e5 steps), so that a run whose car lands on the shift position shifts there whatever
+# the round-off; the steps to the next shift are counted with the same tolerance (counted
+# with another, a start 1e-11 m short of such a position shifted a step later: 2e-5 of the
+# wheel load and 2e-3 of the rail acceleration, benchmarks/start_position_sensitivity.py)
+WINDOW_SHIFT_TOL = 1e-9
 # the compiled stepper records the probes inside its step loop (False: it returns to Python at
 # each record while a probe is in the window, as the NumPy stepper does; kept to time against)
 COMPILED_PROBES = True
@@ -400,7 +407,8 @@ class Simulation:
         s = self.settings
         travel = self.n_steps * s.speed * s.dt
         half_window = s.window_slabs * self.pitch / 2
-        shifts = int(np.floor((self.x_start + travel - half_window) / self.pitch + 1e-9))
+        shifts = int(np.floor((self.x_start + travel - half_window + WINDOW_SHIFT_TOL)
+                              / self.pitch))
         return range(min(max(shifts, 0), self.n_line_slabs - s.window_slabs) + 1)
 
     def window_origin(self, first_slab: int) -> float:
@@ -448,8 +456,7 @@ class Simulation:
         while n < self.n_steps:
             k = self.n_steps - n
             if s.window == "cyclic":  # stop at the next window shift
-                k = min(k, max(1, int(np.ceil((half_window + self.pitch - x_car) / step_x
-                                              - 1e-9))))
+                k = min(k, steps_to_shift(half_window + self.pitch - x_car, step_x))
             probes = rec.probes_inside(x_w0)
             first_rec = self.n_run_in + max(0, -((self.n_run_in - n - 1) // s.record_every)) \
                 * s.record_every if n + 1 > self.n_run_in else self.n_run_in
@@ -473,7 +480,7 @@ class Simulation:
                     rec.record_probes(X, V, A, gw, x_w0, count=r)
             n += k
             clock["recording"] += time.perf_counter() - t2
-            if s.window == "cyclic" and x_car >= half_window + self.pitch - 1e-9:
+            if s.window == "cyclic" and x_car >= half_window + self.pitch - WINDOW_SHIFT_TOL:
                 for arr in (X, V, A, Ap):
                     arr[: n_t - block] = arr[block:n_t]
                     arr[n_t - block:n_t] = 0.0
@@ -634,6 +641,12 @@ def _buffers(sim, S: int, n: int):
     n_p = len(sim.settings.probes)
     return (np.zeros((n, 4, 2, len(OUT), S)), np.zeros((n, 4, 2, 2, S)),
             np.zeros((n, 2, nd, S)), np.zeros((n if n_p else 0, len(PROBE_FIELDS), n_p, 2, S)))
+
+
+def steps_to_shift(distance: float, step: float) -> int:
+    """Whole steps (at least one) until the car, ``distance`` m short of the window's shift
+    position, is within WINDOW_SHIFT_TOL of it, at ``step`` m per step."""
+    return max(1, int(np.ceil((distance - WINDOW_SHIFT_TOL) / step)))
 
 
 def start_position(window_slabs: int, pitch: float) -> float:
