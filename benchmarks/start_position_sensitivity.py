@@ -102,8 +102,8 @@ def through_shift(sim, shifts):
             a, b = (np.asarray(d[name].values[0], dtype=float) for d in (ref, ds))
             change = np.abs(a - b).reshape(a.shape[0], -1).max(axis=1) / np.abs(a).max()
             over = np.flatnonzero(change > 1e-6)
-            line.append(f"{name} {change.max():.1e}"
-                        + (f" (from step {over[0]})" if over.size else ""))
+            step = int(round(float(ref["time"][over[0]]) / sim.settings.dt)) if over.size else 0
+            line.append(f"{name} {change.max():.1e}" + (f" (from step {step})" if step else ""))
         print("  ".join(line))
     sim.x_start = x0
 
