@@ -11,6 +11,7 @@ import numpy as np
 from vtcd.contact.wheelrail import F as TF
 from vtcd.coupled.simulation import RunSettings, Simulation
 from vtcd.coupled.system import RailIrregularity
+from vtcd.irregularity.grid import on_grid
 from vtcd.reference.half_vehicle import HalfCar, ModalRail, simulate
 
 RIGID_BASE = {"rail.beam": "euler", "cam.stiffness_z": 1e11, "slab.youngs_modulus": 1e12}
@@ -60,8 +61,8 @@ def compare(vehicle, tables, track_params, speed: float = 300 / 3.6, length: flo
     if irr is None:
         z_of = None
     else:
-        def z_of(xr):
-            return np.interp(xr + x_lo, x0 + dx * np.arange(z.size), z)
+        def z_of(xr):  # the interpolant the coupled model reads (vtcd.irregularity.grid)
+            return on_grid(z, x0, dx, xr + x_lo)[0]
     dt_r = 2e-5
     t_r, _, P_r = simulate(HalfCar.from_parameters(vehicle.params), rail, hertz, speed,
                            sim.x_start + ws_x[0] - x_lo, speed * t_c[-1], dt_r,
