@@ -81,9 +81,9 @@ def roll_root(vehicle, params, d=6.4e-3, approach=3e-4, s=0.25, passes=6):
     ey, hc = arms[TF["EY"] + o], arms[TF["HC"] + o]
 
     def normal(phi):
-        r = tb.at(1, yw - hc * phi)
-        ca, sa, yc = r[TF["COS"] + o], r[TF["SIN"] + o], r[TF["YC"] + o]
-        dz = zw + rw * yc + r[TF["VERT"]] - r[TF["ROLL"]] * yc - r[TF["GAP"] + o] - ey * phi
+        r = tb.over_rail(1, yw - hc * phi, rw)
+        ca, sa = r[TF["COS"] + o], r[TF["SIN"] + o]
+        dz = tb.approach(1, yw - hc * phi, zw, rw)[1] - ey * phi
         n = float(hertz_in_series(np.array([max(dz * ca, 0.0)]), r[TF["GH"] + o], g * ca * ca)[0])
         return n, ey * ca + hc * sa
 

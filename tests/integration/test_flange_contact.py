@@ -119,9 +119,11 @@ def test_flange_contact_inside_an_element_meets_its_series_compliance(model, s):
     nodes of the undeformed rail: the rail rolls inside its element by phi = gt N m_n under the
     normal force's moment (gt the clamped bar's s (1 - s) h / GJ, m_n = ey cos + hc sin), which
     moves the contact point by (hc, ey) phi and takes m_n (ey + S hc) cos phi off the normal
-    approach (S the table's rise of the point per unit d). Linearised, N is a Hertz spring in
-    series with g cos^2 + gt m_n (ey + S hc) cos; the model's nonlinear root (NumPy reference
-    and kernel alike) meets it. Plain fixed-point passes alternate between 76 kN and 0 here."""
+    approach (S the model's approach of the point per unit d at the wheelset's roll, about
+    tan(angle): one wheel over its rail, `WheelRailTables.approach`). Linearised, N is a Hertz
+    spring in series with g cos^2 + gt m_n (ey + S hc) cos; the model's nonlinear root (NumPy
+    reference and kernel alike) meets it. Plain fixed-point passes alternate between 76 kN and
+    0 here."""
     from vtcd.contact.wheelrail import T_NP
     from vtcd.coupled.flange_check import flanging_state
     from vtcd.coupled.kernels import CompiledStepper
@@ -138,10 +140,10 @@ def test_flange_contact_inside_an_element_meets_its_series_compliance(model, s):
     ca, sa, ey, hc, yc = (r[TF[k] + o] for k in ("COS", "SIN", "EY", "HC", "YC"))
 
     def rise(dd):
-        row = tb.at(1, dd)
-        return row[TF["VERT"]] - row[TF["ROLL"]] * yc
+        return tb.approach(1, dd, 0.0, X[sysm.ws_dofs[0, 2], 0])[1]
 
     S = (rise(d + 5e-6) - rise(d - 5e-6)) / 1e-5
+    assert S == pytest.approx(np.tan(r[TF["ANGLE"] + o]), rel=0.01)
     m_n = ey * ca + hc * sa
     expected = hertz_in_series(np.array([approach * ca]), r[TF["GH"] + o],
                                g[1] * ca**2 + gt[1] * m_n * (ey + S * hc) * ca)[0]
@@ -153,9 +155,42 @@ def test_flange_contact_inside_an_element_meets_its_series_compliance(model, s):
         assert p[O["N"]] == pytest.approx(expected, rel=0.01)
         # m_n read at the shifted point: within 1e-3 of its value at d
         assert p[O["ROLL"]] == pytest.approx(gt[1] * p[O["N"]] * m_n, rel=1e-3)
-    assert expected < 0.3 * sysm.contact_forces(X, V, float(model.track.layout.rail_x[40]
-                                                            - sysm.ws_x[0]), 0.0)[1][0, 1,
-                                                                                       O["N"], 0]
+    # the roll inside the element takes more than half the force off (at a node: 79 kN)
+    at_node = float(model.track.layout.rail_x[40] - sysm.ws_x[0])
+    assert expected < 0.5 * sysm.contact_forces(X, V, at_node, 0.0)[1][0, 1, O["N"], 0]
+
+
+def test_kernel_matches_reference_with_one_rail_shifted_under_a_flanging_wheelset(model):
+    """The leading wheelset on its right flange (d = 6.4 and 6.5 mm) or tread (3 mm), its
+    wheels inside rail elements, one rail shifted laterally on its own (0.1 mm right or left,
+    0.05 mm the other way): each wheel reads the tables at its own position over its own rail
+    (the outputs' d differ by the shift), and the kernel's generalised forces and contact
+    outputs equal the NumPy reference's."""
+    from vtcd.coupled.flange_check import flanging_state
+    from vtcd.coupled.kernels import CompiledStepper
+    from vtcd.coupled.variables import OUT
+
+    sysm = model.system
+    lateral = sysm.track.rail_dofs[:, :, 2]  # (side, node) rail lateral displacements
+    x_car = float(model.track.layout.rail_x[40] + 0.3 * sysm.track.rail_h - sysm.ws_x[0])
+    cases = ((6.4e-3, 1, 1e-4), (6.5e-3, 1, -5e-5), (6.4e-3, 0, 1e-4), (3e-3, 1, -1e-4))
+    X = np.concatenate([flanging_state(model, d, approach=1e-4)[0] for d, _, _ in cases], 1)
+    for s, (_, side, u) in enumerate(cases):
+        X[lateral[side], s] = u
+    V = np.zeros_like(X)
+    gw = model.window_stations(model.line_stations(None, len(cases)), 0)
+    ref_A, ref_out = sysm.accelerations(X, V, gw, x_car, 0.0)
+    F, got_out = CompiledStepper(model).forces(X, V, gw, x_car, 0.0)
+    np.testing.assert_allclose(F * sysm.m_inv[:, None], ref_A, rtol=1e-8,
+                               atol=1e-8 * np.abs(ref_A).max())
+    for i, name in enumerate(OUT):
+        scale = np.abs(ref_out[:, :, i]).max() + 1e-30
+        np.testing.assert_allclose(got_out[:, :, i], ref_out[:, :, i], rtol=1e-8,
+                                   atol=1e-10 * scale, err_msg=name)
+    d_out = ref_out[0, :, O["D"]]  # (side, sample), the rail roll's shift hc phi included
+    assert d_out[1, 0] - d_out[0, 0] == pytest.approx(-1e-4, abs=2e-5)
+    # the shifted rail's wheel off its flange by u tan(angle): N falls from the unshifted case
+    assert ref_out[0, 1, O["N"], 0] < ref_out[0, 1, O["N"], 2]
 
 
 @pytest.mark.slow

@@ -65,7 +65,7 @@ def _flanging_state(sim, d, roll, x_car):
 def test_rail_roll_moves_the_contact_point_by_the_table_lever_arms(model):
     """At a rail node (no roll inside the element) a rail roll dphi shifts the wheel's position
     relative to the rail by -hc dphi and its vertical approach by -ey dphi plus the rigid-contact
-    change of the table between the two positions."""
+    change of the table between the two positions (`WheelRailTables.approach`)."""
     sysm = model.system
     lay = model.track.layout
     x_car = float(lay.rail_x[40] - sysm.ws_x[0])
@@ -77,11 +77,10 @@ def test_rail_roll_moves_the_contact_point_by_the_table_lever_arms(model):
     arms = sysm.tables.at(1, d)
     ey, hc = arms[TF["EY"]], arms[TF["HC"]]
     assert outs[1][O["D"]] - outs[0][O["D"]] == pytest.approx(-hc * dphi, rel=1e-9)
-    r0, r1 = (sysm.tables.at(1, o[O["D"]]) for o in outs)
-    yc0, yc1 = r0[TF["YC"]], r1[TF["YC"]]
-    rigid = (r1[TF["VERT"]] - r1[TF["ROLL"]] * yc1) - (r0[TF["VERT"]] - r0[TF["ROLL"]] * yc0)
-    X = _flanging_state(model, d, 0.0, x_car)
-    rigid += X[sysm.ws_dofs[0, 2], 0] * (yc1 - yc0)  # the wheelset's own roll term
+    # the rigid-contact change: the wheel (at its roll) over its rail at the two positions
+    roll_w = _flanging_state(model, d, 0.0, x_car)[sysm.ws_dofs[0, 2], 0]
+    rigid = np.subtract(*(sysm.tables.approach(1, o[O["D"]], 0.0, roll_w)[0]
+                          for o in outs[::-1]))
     assert outs[1][O["DZ"]] - outs[0][O["DZ"]] == pytest.approx(-ey * dphi + rigid, rel=1e-6)
     assert outs[1][O["ROLL"]] == pytest.approx(dphi, rel=1e-12)
 

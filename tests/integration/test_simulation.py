@@ -241,5 +241,7 @@ def test_wheelsets_follow_an_alignment_bump_and_settle(vehicle, tables, track_pa
     pos = ds["vehicle_position"].values[0] - sim.x_start
     assert 0.5e-3 < y.max() < 5e-3                     # it follows the kink
     assert y[pos > 160].max() < 0.05 * y.max()         # and settles,
-    envelope = [y[(pos >= lo) & (pos < lo + 20)].max() for lo in range(40, 200, 20)]
-    assert np.all(np.diff(envelope) < 0)               # decaying all the way
+    envelope = np.array([y[(pos >= lo) & (pos < lo + 20)].max() for lo in range(40, 200, 20)])
+    # decaying all the way down to a few um, where the motion meets the contact tables' 1 um
+    # vertical tolerance (measured: 1.94 mm, 0.58, 0.12, 0.05, 0.017 mm, 3.3, 3.3, 1.9 um)
+    assert np.all((np.diff(envelope) < 0) | (envelope[1:] < 5e-6))

@@ -4,9 +4,11 @@ frame of the dynamics (x forward, y right, z down) and the contact force law.
 For each side the table is indexed by the wheel's lateral displacement relative to its rail,
 d = y_wheelset - y_rail (m, right positive), at nodes D (m, increasing; refined around the
 contact jumps), and holds the wheelset's rigid-contact roll ROLL (rad, right side down) and
-centre rise VERT (m), and for each of two contact points (the primary, where the wheel
-touches the rail in the rigid configuration, and a secondary one within the two-point
-tolerance, e.g. tread and flange; the secondary's fields end in "2"):
+centre rise VERT (m), the wheel's own lateral position over its rail Q = D - RQ ROLL (m,
+increasing; RQ the nominal radius, m, the same at every node: a roll phi moves the wheel's
+contact points by about -RQ phi laterally), and for each of two contact points (the primary,
+where the wheel touches the rail in the rigid configuration, and a secondary one within the
+two-point tolerance, e.g. tread and flange; the secondary's fields end in "2"):
 
     ANGLE, RADIUS  contact angle (rad, towards the flange positive) and rolling radius (m),
     YC             lateral position of the contact from the wheelset centre (m, signed),
@@ -22,14 +24,29 @@ tolerance, e.g. tread and flange; the secondary's fields end in "2"):
     GAP            vertical gap (m) of the point in the rigid configuration: 0 for the
                    primary; NO_POINT where there is no second point (its other fields then
                    repeat the nearest node's second point, so that interpolation stays inside
-                   one point's geometry where the point can touch).
+                   one point's geometry where the point can touch),
+    ARM            the vertical approach per unit wheelset roll at the point, the roll taken
+                   about the rigid configuration at the same Q: YC - s tan(ANGLE) (RADIUS - RQ)
+                   (s = -1 left, +1 right: the point's lateral move -RADIUS phi, of which Q
+                   holds -RQ phi, seen vertically through the contact slope).
 
 The elastic approach of a wheel at a contact point is its vertical displacement there beyond
-the rigid-contact configuration for the same relative lateral displacement (the usual
-"contact table + elastic normal" treatment, as in Zhai's coupling model), less the point's gap:
+the rigid-contact configuration that puts this wheel at the same lateral position over its own
+rail (the usual "contact table + elastic normal" treatment, as in Zhai's coupling model, with
+the table read per wheel), less the point's gap. With every field read where Q equals the
+wheel's own position q:
 
-    dz = z_w + phi_w * yc + VERT(d) - ROLL(d) * yc - GAP(d) - z_rail - z_irregularity,
+    q  = d - RQ * phi_w,
+    dz = z_w + VERT(q) - GAP(q) + ARM(q) * (phi_w - ROLL(q)) - z_rail - z_irregularity,
     N  = (max(dz cos(angle), 0) / GH) ** 1.5      (Hertz, lift-off without tension).
+
+Each wheel's approach thus depends on that wheel's position over its own rail alone: a lateral
+shift u of one rail changes it by about tan(angle) u, as one wheel on one rail does. Where the
+wheelset is at its rigid-contact roll for d (phi_w = ROLL(d)), q reads the table at d and the
+formula is ``z_w + phi_w yc + VERT(d) - ROLL(d) yc - GAP(d)``, that of a table read at d for
+both wheels together; that form alone misses a roll's lateral move of the contact point, which
+on the flange flank (tan(angle) RADIUS about 1.2 m against yc = 0.75 m) makes a shift of one
+rail change that wheel's approach about 6 times too much (benchmarks/one_rail_shift.py).
 """
 
 from __future__ import annotations
@@ -48,13 +65,14 @@ from vtcd.errors import VtcdError
 from vtcd.params.materials import STEEL_POISSON_RATIO, STEEL_SHEAR_MODULUS
 
 POINT_FIELDS = ("ANGLE", "RADIUS", "YC", "GH", "A1", "B1", "C11", "C22", "C23", "C33", "COS",
-                "SIN", "RY", "RZ", "EY", "HC", "GAP")
-FIELDS = ("ROLL", "VERT", "D") + POINT_FIELDS + tuple(name + "2" for name in POINT_FIELDS)
+                "SIN", "RY", "RZ", "EY", "HC", "GAP", "ARM")
+FIELDS = (("ROLL", "VERT", "D", "Q", "RQ") + POINT_FIELDS
+          + tuple(name + "2" for name in POINT_FIELDS))
 F = {name: i for i, name in enumerate(FIELDS)}
 # named columns for the compiled kernel (numba freezes module-level integers as constants);
 # the second point's column is the first's + T_NP
-(T_ROLL, T_VERT, T_D, T_ANGLE, T_RADIUS, T_YC, T_GH, T_A1, T_B1, T_C11, T_C22, T_C23, T_C33,
- T_COS, T_SIN, T_RY, T_RZ, T_EY, T_HC, T_GAP) = range(3 + len(POINT_FIELDS))
+(T_ROLL, T_VERT, T_D, T_Q, T_RQ, T_ANGLE, T_RADIUS, T_YC, T_GH, T_A1, T_B1, T_C11, T_C22,
+ T_C23, T_C33, T_COS, T_SIN, T_RY, T_RZ, T_EY, T_HC, T_GAP, T_ARM) = range(5 + len(POINT_FIELDS))
 T_NP = len(POINT_FIELDS)
 NO_POINT = 1.0  # m: the gap of an absent second point (never closed)
 TWO_POINT_TOL = 1e-3  # m: a second point is tabulated while its gap is below this
@@ -90,13 +108,36 @@ class WheelRailTables:
         """The relative displacements d (m) of the table's nodes, increasing."""
         return self.data[0, F["D"]]
 
+    @property
+    def own_radius(self) -> float:
+        """RQ (m): the radius of the own-position abscissa Q = D - RQ ROLL."""
+        return float(self.data[0, F["RQ"], 0])
+
     def at(self, side: int, d):
         """Table values of one side at relative displacement(s) d (linear between the nodes,
-        clamped at the ends; NaN reads the first node)."""
-        nodes = self.nodes
-        d = np.nan_to_num(np.asarray(d, dtype=float), nan=nodes[0])
-        k = np.clip(np.searchsorted(nodes, d, side="right") - 1, 0, nodes.size - 2)
-        w = np.clip((d - nodes[k]) / (nodes[k + 1] - nodes[k]), 0.0, 1.0)
+        clamped at the ends; NaN reads the first node): the rigid configuration at d."""
+        return self._between(side, self.nodes, d)
+
+    def over_rail(self, side: int, d, roll):
+        """Table values of one side for its wheel at relative displacement(s) d on a wheelset
+        at roll ``roll`` (rad): read where the wheel's own position over its rail,
+        q = d - RQ roll, equals Q (the same as `at` where roll = ROLL(d))."""
+        q = np.asarray(d, dtype=float) - self.own_radius * np.asarray(roll, dtype=float)
+        return self._between(side, self.data[0, F["Q"]], q)
+
+    def approach(self, side: int, d, z, roll) -> np.ndarray:
+        """The vertical approach dz (m) of the wheel of one side into a rigid rail at its two
+        points (2, ...), for the relative displacement d (m), the wheelset's height z (m, down,
+        from the centred rigid contact) and roll (rad): the module docstring's formula
+        without the rail's motion."""
+        row = self.over_rail(side, d, roll)
+        return np.stack([z + row[F["VERT"]] - row[F["GAP" + p]]
+                         + row[F["ARM" + p]] * (roll - row[F["ROLL"]]) for p in ("", "2")])
+
+    def _between(self, side, nodes, x):
+        x = np.nan_to_num(np.asarray(x, dtype=float), nan=nodes[0])
+        k = np.clip(np.searchsorted(nodes, x, side="right") - 1, 0, nodes.size - 2)
+        w = np.clip((x - nodes[k]) / (nodes[k + 1] - nodes[k]), 0.0, 1.0)
         return self.data[side][:, k] * (1 - w) + self.data[side][:, k + 1] * w
 
     def with_rail_section(self, shear_centre_depth: float, inclination: float):
@@ -150,7 +191,7 @@ def build_tables(wheel="s1002", rail="chn60", nominal_radius=0.43, material=Cont
     table = tabulate(shifts)
     if refine_to is not None:
         table = _refined(table, tabulate, refine_to)
-    data = _table_data(table, material, wheel, rail)
+    data = _table_data(table, material, wheel, rail, nominal_radius)
     return WheelRailTables(float(data[0, F["D"], 0]), float(step), data, material,
                            nominal_radius, (str(wheel), str(rail)))
 
@@ -263,8 +304,9 @@ def _merged(a, b):
     return replace(a, lateral_shift=y[order], secondary=secondary, _heights=None, **fields)
 
 
-def _table_data(table, material, wheel, rail) -> np.ndarray:
-    """The kernel's (2 sides, len(FIELDS), n) array from a geometry table."""
+def _table_data(table, material, wheel, rail, own_radius) -> np.ndarray:
+    """The kernel's (2 sides, len(FIELDS), n) array from a geometry table; ``own_radius`` (m)
+    is RQ of the own-position abscissa Q."""
     shifts = table.lateral_shift
     # dynamics frame: d (right positive) = -shift; reverse so that d increases
     rev = slice(None, None, -1)
@@ -287,7 +329,26 @@ def _table_data(table, material, wheel, rail) -> np.ndarray:
         data[side, F["ROLL"]] = table.roll[rev]
         data[side, F["VERT"]] = table.vertical[rev]
         data[side, F["D"]] = -shifts[rev]
+        data[side, F["RQ"]] = own_radius
+        data[side, F["Q"]] = _own_position(data[side, F["D"]], data[side, F["ROLL"]],
+                                           own_radius, wheel, rail)
+        for p in ("", "2"):
+            data[side, F["ARM" + p]] = data[side, F["YC" + p]] - (-1.0, 1.0)[side] * (
+                data[side, F["SIN" + p]] / data[side, F["COS" + p]]
+                * (data[side, F["RADIUS" + p]] - own_radius))
     return np.ascontiguousarray(data)
+
+
+def _own_position(d, roll, radius, wheel, rail) -> np.ndarray:
+    """Q = d - radius roll at the nodes, which must increase with d (the rigid-contact roll
+    falls as the wheelset moves right, for coned or worn treads alike)."""
+    q = d - radius * roll
+    if np.any(np.diff(q) <= 0):
+        bad = float(d[1:][np.argmax(np.diff(q) <= 0)])
+        raise VtcdError(f"the wheel's own lateral position d - r roll does not increase with d "
+                        f"near d = {bad:g} m for {wheel} on {rail} (the rigid-contact roll "
+                        "rises faster than 1/r there); use other profiles or a smaller range")
+    return q
 
 
 def _slots(primary, second, d):

@@ -11,9 +11,9 @@ import os
 import numba
 import numpy as np
 
-from vtcd.contact.wheelrail import (T_A1, T_ANGLE, T_B1, T_C11, T_C22, T_C23, T_C33, T_COS,
-                                    T_D, T_EY, T_GAP, T_GH, T_HC, T_NP, T_RADIUS, T_ROLL,
-                                    T_SIN, T_VERT, T_YC)
+from vtcd.contact.wheelrail import (T_A1, T_ANGLE, T_ARM, T_B1, T_C11, T_C22, T_C23, T_C33,
+                                    T_COS, T_EY, T_GAP, T_GH, T_HC, T_NP, T_Q, T_RADIUS,
+                                    T_ROLL, T_RQ, T_SIN, T_VERT, T_YC)
 from vtcd.coupled.system import (HERTZ_SERIES_ITERATIONS, RAIL_ROLL_RATE_IN_CREEP,
                                  ROLL_BRACKET_EXPANSIONS, ROLL_ITERATIONS, ROLL_TOLERANCE)
 from vtcd.coupled.variables import (O_ANGLE, O_ANGLE2, O_D, O_DZ, O_ETA, O_FT, O_FX, O_MZ, O_N,
@@ -49,9 +49,10 @@ def _grid(x0, dx, n, x):
 
 @numba.njit(cache=True)
 def _node(data, d):
-    """Interval k and weight w of d between the contact table's nodes (row T_D, increasing,
-    refined around contact jumps), by bisection; clamped at the ends, NaN reads node 0."""
-    nodes = data[0, T_D]
+    """Interval k and weight w of the own position d between the contact table's nodes (row
+    T_Q, increasing, refined around contact jumps), by bisection; clamped at the ends, NaN
+    reads node 0."""
+    nodes = data[0, T_Q]
     n = nodes.size
     if not d > nodes[0]:  # below the table, or NaN (a diverged sample)
         return 0, 0.0
@@ -197,8 +198,9 @@ def _wheel_rail(X, V, F, x_car, x_w0, ws_dofs, ws_x, rail_x0, rail_h, rail_dofs,
                 pr = (1.0 - sl) * X[dr0, s] + sl * X[dr1, s]
                 vpr = RAIL_ROLL_RATE_IN_CREEP * ((1.0 - sl) * V[dr0, s] + sl * V[dr1, s])
                 # the lever arms are read where the wheel is over the shear centre, one d
-                # for both points; its interval starts the search of each point's d
-                ka, wa = _node(t_data, X[iy, s] - (yr + yi))
+                # for both points; its interval starts the search of each point's d (the
+                # table is read at the wheel's own position d - RQ roll)
+                ka, wa = _node(t_data, X[iy, s] - (yr + yi) - t_data[0, T_RQ, 0] * X[iroll, s])
                 for k in range(2):
                     _point(X, V, s, k, side, sgn, iy, iz, iroll, iyaw, ipitch, zr, yr, vzr,
                            vyr, pr, vpr, comp, gt, zi, yi, dzi, dyi, t_data, ka, wa, speed,
@@ -251,11 +253,12 @@ def _roll_residual(X, s, side, sgn, o, iy, iz, iroll, zr, yr, pr, comp, gt, zi, 
     """phi - gt N m_n of contact point o for an in-element rail roll phi, with N, N^(1/3), d,
     the approach dz, cos, sin, yc and the table interval at phi (as system._roll_residual)."""
     d = X[iy, s] - (yr + hc * (pr + phi) + yi)
-    kn, wn = _node_near(nodes, d, ka)
+    roll = X[iroll, s]
+    kn, wn = _node_near(nodes, d - t_data[0, T_RQ, 0] * roll, ka)  # the wheel's own position
     ca, sa = _at(t_data, side, T_COS + o, kn, wn), _at(t_data, side, T_SIN + o, kn, wn)
     yc = _at(t_data, side, T_YC + o, kn, wn)
-    dzv = (X[iz, s] + X[iroll, s] * yc + _at(t_data, side, T_VERT, kn, wn)
-           - _at(t_data, side, T_ROLL, kn, wn) * yc - _at(t_data, side, T_GAP + o, kn, wn)
+    dzv = (X[iz, s] + _at(t_data, side, T_VERT, kn, wn) - _at(t_data, side, T_GAP + o, kn, wn)
+           + _at(t_data, side, T_ARM + o, kn, wn) * (roll - _at(t_data, side, T_ROLL, kn, wn))
            - zr - ey * (pr + phi) - zi)
     cb = _hertz_in_series(dzv * ca, _at(t_data, side, T_GH + o, kn, wn), comp * ca * ca)
     Nf = cb * cb * cb
@@ -272,7 +275,7 @@ def _point(X, V, s, k, side, sgn, iy, iz, iroll, iyaw, ipitch, zr, yr, vzr, vyr,
     # contact point on the rolled head, the roll phi inside the element under the normal
     # force's moment: the root of phi = gt N(phi) m_n(phi) (see system.CoupledSystem._point)
     ey, hc = _at(t_data, side, T_EY + o, ka, wa), _at(t_data, side, T_HC + o, ka, wa)
-    nodes = t_data[0, T_D]
+    nodes = t_data[0, T_Q]
     a = 0.0
     r_a, Nf, cb, d, dzv, ca, sa, yc, kn, wn = _roll_residual(
         X, s, side, sgn, o, iy, iz, iroll, zr, yr, pr, comp, gt, zi, yi, t_data, nodes, ka,

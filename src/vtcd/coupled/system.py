@@ -198,8 +198,9 @@ class CoupledSystem:
         zr, yr, pr, g, gt = rail["zr"], rail["yr"], rail["pr"], rail["g"], rail["gt"]
         # the contact point on the head, lever arms (ey, hc) about the shear centre, moves by
         # (hc, ey) * roll; the arms are taken where the wheel is over the rail's shear centre,
-        # and the forces use the same arms (virtual work)
-        arms = tb.at(side, yw - (yr + rail["yi"]))
+        # and the forces use the same arms (virtual work). Every table read is at the wheel's
+        # own position over its rail (d - RQ roll: `WheelRailTables.over_rail`)
+        arms = tb.over_rail(side, yw - (yr + rail["yi"]), rw)
         ey, hc = arms[TF["EY"] + o], arms[TF["HC"] + o]
         sgn = FIELD_SIDE[side]  # left contact at y < 0
         # Hertz in series with the rail inside its element, clamped at its nodes: the vertical
@@ -211,13 +212,16 @@ class CoupledSystem:
         # Dowell & Jarratt 1971, BIT 11, 168-174). Plain
         # fixed-point passes diverge on the flange flank inside an element, where their
         # factor gt k_n (hc sin)^2 is about 6: N alternates between 76 kN and 0 while the root
-        # is 3.6 kN (benchmarks/flange_table_convergence.py --roll-root); on the tread three
+        # is 17 kN (benchmarks/flange_table_convergence.py --roll-root); on the tread three
         # passes left 0.2 % of the wheel load (a 60 m TB/T 3352 run against 30 passes).
         def residual(phi):
             d = yw - (yr + hc * (pr + phi) + rail["yi"])
-            row = tb.at(side, d)
+            row = tb.over_rail(side, d, rw)
             ca, sa, yc = row[TF["COS"] + o], row[TF["SIN"] + o], row[TF["YC"] + o]
-            dz = (zw + rw * yc + row[TF["VERT"]] - row[TF["ROLL"]] * yc - row[TF["GAP"] + o]
+            # the approach beyond the rigid configuration at the wheel's own position
+            # (vtcd.contact.wheelrail): its height, and its roll through the point's ARM
+            dz = (zw + row[TF["VERT"]] - row[TF["GAP"] + o]
+                  + row[TF["ARM"] + o] * (rw - row[TF["ROLL"]])
                   - zr - ey * (pr + phi) - rail["zi"])
             Nf = hertz_in_series(np.maximum(dz * ca, 0.0), row[TF["GH"] + o], g * ca * ca)
             return phi - gt * Nf * (ey * ca + hc * sgn * sa), (d, row, ca, sa, yc, dz, Nf)
