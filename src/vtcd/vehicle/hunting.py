@@ -62,7 +62,10 @@ def carried_dofs(sim) -> np.ndarray:
 
 class _ShiftedStart:
     """A Simulation whose start departs, per sample, from its static state at rest: the carried
-    DOFs displaced by ``dx`` and moving with ``dv`` (both (n_carried, S))."""
+    DOFs displaced by ``dx`` and moving with ``dv`` (both (n_carried, S)), each wheelset's
+    height and roll moved with its lateral displacement along the contact tables' rigid
+    configuration (a wheelset shifted at its centred roll would start up to 1 MN deep on its
+    throat and be thrown off its rails)."""
 
     def __init__(self, sim, dx: np.ndarray, dv: np.ndarray):
         self.idx, self.base = carried_dofs(sim), None
@@ -71,7 +74,12 @@ class _ShiftedStart:
         def shifted(stations, x_car, x_w0):
             X = static(stations, x_car, x_w0)
             self.base = X[self.idx].copy()
+            before = _rigid_contact(sim, X)
             X[self.idx] += dx
+            after = _rigid_contact(sim, X)
+            iz, iroll = sim.system.ws_dofs[:, 1], sim.system.ws_dofs[:, 2]
+            X[iz] -= after[0] - before[0]
+            X[iroll] += after[1] - before[1]
             return X
 
         def moving(X):
@@ -85,6 +93,15 @@ class _ShiftedStart:
         """The carried DOFs' displacement from the static state, and velocity, at the end."""
         X, V = sim.last_state
         return X[self.idx] - self.base, V[self.idx].copy()
+
+
+def _rigid_contact(sim, X) -> tuple[np.ndarray, np.ndarray]:
+    """The tables' rigid-contact rise VERT and roll ROLL (each (4 wheelsets, S)) at the
+    wheelsets' lateral displacements in X."""
+    from vtcd.contact.wheelrail import F
+
+    row = sim.system.tables.at(1, X[sim.system.ws_dofs[:, 0]])
+    return row[F["VERT"]], row[F["ROLL"]]
 
 
 def limit_cycle(y: np.ndarray, t: np.ndarray) -> tuple[float, float, bool]:
