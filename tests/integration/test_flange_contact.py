@@ -197,10 +197,10 @@ def test_kernel_matches_reference_with_one_rail_shifted_under_a_flanging_wheelse
 def test_flange_impact_peaks_converge_at_the_default_step(vehicle, tables, track_params):
     """The flange benchmark (benchmarks/flange_table_convergence.py --dt-study: a 10 mm
     alignment step at 300 km/h throws the leading wheelset onto throat and flange) at the
-    default dt = 5e-5 s against dt = 1.25e-5 s (0.3 % and 0.5 % from 6.25e-6 s): the peak
-    wheel loads and lateral forces of both wheels agree within 4 % (measured 3.1 %; before the
-    in-element roll's root and the sub-steps: 7 % and 15 %), the largest contact angle (the
-    flange flank) and displacements within 1 %."""
+    default dt = 5e-5 s against dt = 1.25e-5 s (0.6 % and 0.5 % from 6.25e-6 s): the peak
+    wheel loads and lateral forces of both wheels agree within 4 % (measured 2.1 % and 2.3 %;
+    before the in-element roll's root and the sub-steps: 7 % and 15 %), the largest contact
+    angle (the flange flank) and displacements within 1 %."""
     from vtcd.coupled.flange_check import flange_step_run
 
     coarse = flange_step_run(vehicle, track_params, tables, dt=5e-5)

@@ -110,3 +110,19 @@ def test_on_its_rigid_contact_roll_the_wheelset_reads_the_tables_at_d(tables):
             at_d = z + roll * yc + row[F["VERT"]] - row[F["ROLL"]] * yc - row[F["GAP" + p]]
             np.testing.assert_allclose(tables.approach(side, d, z, roll)[k], at_d, rtol=0,
                                        atol=1e-12)
+
+
+@pytest.mark.parametrize("d", [3e-3, 6.0e-3, 6.4e-3, 7e-3])
+def test_a_roll_of_the_wheelset_moves_each_wheel_as_one_wheel_on_its_rail(tables, one_wheel, d):
+    """The wheelset held at d, rolled by +-0.2 mrad off its rigid-contact roll: each wheel's
+    approach per unit roll is the one-wheel reference's within 0.01 m/rad. The roll lifts a
+    wheel's contact point by yc phi and moves it sideways by -radius phi, which the contact
+    slope turns into tan(angle) radius phi: on the flank (d = 6.4 mm) the right wheel's
+    sensitivity is -0.51 m/rad against yc = +0.72 m."""
+    z, roll = rigid(tables, d)
+    h = 2e-4
+    for side in (LEFT, RIGHT):
+        exact = [one_wheel.penetration(side, d, z, roll + e) for e in (-h, h)]
+        model = [np.max(tables.approach(side, d, z, roll + e)) for e in (-h, h)]
+        assert (model[1] - model[0]) / (2 * h) == pytest.approx(
+            (exact[1] - exact[0]) / (2 * h), abs=0.01)
