@@ -91,9 +91,10 @@ class RunConfig:
         if self.record.every > steps:
             raise ParameterError(
                 f"[record] every = {self.record.every} keeps one step in {self.record.every}, "
-                f"but the recorded line ({self.line.length:g} m at {self.run.speed:g} m/s, "
-                f"dt = {self.run.dt:g} s) has only {int(steps)} steps; give every <= "
-                f"{max(1, int(steps) // 2)} for a time history")
+                f"but the recorded line (line.length = {self.line.length:g} m at run.speed = "
+                f"{self.run.speed:g} m/s, run.dt = {self.run.dt:g} s) has only {int(steps)} "
+                f"steps; give every <= {max(1, int(steps) // 2)} or a longer line.length for a "
+                "time history")
 
     # ------------------------------------------------------------------ making one
     @classmethod
