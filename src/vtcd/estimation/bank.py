@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from vtcd.errors import VtcdError
+from vtcd.estimation.forward import model_fingerprint
 from vtcd.fields import field_from_spec, sample_rngs
 
 BANK_VERSION = 1
@@ -69,7 +70,8 @@ class Bank:
         self.progress = progress or (lambda msg: None)
         cfg_text = forward.config.replace(random=()).to_toml()
         ident = json.dumps({"config": cfg_text, "target": key, "prior": asdict(prior),
-                            "seed": seed, "version": BANK_VERSION}, sort_keys=True)
+                            "seed": seed, "version": BANK_VERSION,
+                            "model": model_fingerprint()}, sort_keys=True)
         self.tag = hashlib.sha1(ident.encode()).hexdigest()[:16]
         self.folder = Path(folder) / f"bank-{self.tag}"
         self.folder.mkdir(parents=True, exist_ok=True)

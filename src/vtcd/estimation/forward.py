@@ -8,7 +8,10 @@ coordinates (x = 0 where recording starts, car-body centre).
 
 from __future__ import annotations
 
+import functools
+import hashlib
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -16,6 +19,29 @@ import numpy as np
 from vtcd.errors import VtcdError
 
 TARGETS = ("pad.stiffness_z", "cam.stiffness_z")
+# packages whose code does not change a simulation's result (left out of the model's fingerprint)
+NOT_MODEL = ("estimation", "cli", "plotting", "studies", "__pycache__")
+
+
+def model_fingerprint(root: Path | None = None) -> str:
+    """A hash of the forward model's code and data files (the vtcd package without
+    ``NOT_MODEL``): part of every cache key of finished simulations, so that simulations kept
+    by another version of the model are not read back as if this one had made them."""
+    root = Path(__file__).resolve().parents[1] if root is None else Path(root)
+    return _fingerprint(str(root))
+
+
+@functools.lru_cache(maxsize=None)
+def _fingerprint(root: str) -> str:
+    h = hashlib.sha1()
+    base = Path(root)
+    for f in sorted(base.rglob("*")):
+        rel = f.relative_to(base)
+        if f.is_file() and rel.parts[0] not in NOT_MODEL and f.suffix in (".py", ".toml",
+                                                                         ".csv", ".json",
+                                                                         ".txt", ".dat"):
+            h.update(str(rel).encode() + b"\0" + f.read_bytes())
+    return h.hexdigest()[:16]
 
 
 @dataclass
@@ -59,6 +85,12 @@ class Forward:
     @property
     def config_text(self) -> str:
         return self.config.to_toml()
+
+    @property
+    def cache_key(self) -> str:
+        """What a finished simulation of this forward model depends on besides its fields:
+        the configuration and the model's code (``model_fingerprint``)."""
+        return f"{model_fingerprint()}|{self.config_text}"
 
     def record_x(self) -> np.ndarray:
         """Car-body centre positions (m, user coordinates) of a run's records."""

@@ -164,7 +164,7 @@ class MapProblem:
         self.wheel_x = forward.wheel_x
         self.active, self.colours = self._colouring()
         self.n_sims = 0
-        self.cache = _Cache(cache_dir, f"{forward.config_text}|{key}")
+        self.cache = _Cache(cache_dir, f"{forward.cache_key}|{key}")
         self.show_bar = progress is not None      # the simulations' own bar with its ETA
         self.progress = progress or (lambda msg: None)
 

@@ -155,7 +155,7 @@ def _estimate_once(fw, measured, target, table, V, A, Q, seed, cache_dir, progre
     vals, mask = on_records(measured, x_rec, fw.length, fw.pad_spacing)
     y = {c.name: vals[c.name][mask] for c in measured.channels}
     fields = draw_generator(fw, target, table, V, seed)
-    cache = _Cache(cache_dir, f"{fw.config_text}|{target}|paper")
+    cache = _Cache(cache_dir, f"{fw.cache_key}|{target}|paper")
     sim = {n: np.empty((V, int(mask.sum()))) for n in y}
     for b0 in range(0, V, batch):
         chunk = fields[b0:b0 + batch]

@@ -21,7 +21,7 @@ def kernel(xi):
 class ToyForward:
     pad_spacing, length, speed, k0 = 0.65, 12.0, 80.0, 4e7
     wheel_x = np.array([10.0, 7.5, -7.5, -10.0])
-    config_text = "toy"
+    config_text = cache_key = "toy"
 
     def __init__(self):
         self.pad_x = np.arange(-16.0, 30.0, self.pad_spacing)
