@@ -160,15 +160,14 @@ def test_flange_contact_inside_an_element_meets_its_series_compliance(model, s):
     assert expected < 0.5 * sysm.contact_forces(X, V, at_node, 0.0)[1][0, 1, O["N"], 0]
 
 
-def test_kernel_matches_reference_with_one_rail_shifted_under_a_flanging_wheelset(model):
+def test_kernel_matches_reference_with_one_rail_shifted_under_a_flanging_wheelset(
+        model, kernel_forces_match):
     """The leading wheelset on its right flange (d = 6.4 and 6.5 mm) or tread (3 mm), its
     wheels inside rail elements, one rail shifted laterally on its own (0.1 mm right or left,
     0.05 mm the other way): each wheel reads the tables at its own position over its own rail
     (the outputs' d differ by the shift), and the kernel's generalised forces and contact
     outputs equal the NumPy reference's."""
     from vtcd.coupled.flange_check import flanging_state
-    from vtcd.coupled.kernels import CompiledStepper
-    from vtcd.coupled.variables import OUT
 
     sysm = model.system
     lateral = sysm.track.rail_dofs[:, :, 2]  # (side, node) rail lateral displacements
@@ -177,16 +176,7 @@ def test_kernel_matches_reference_with_one_rail_shifted_under_a_flanging_wheelse
     X = np.concatenate([flanging_state(model, d, approach=1e-4)[0] for d, _, _ in cases], 1)
     for s, (_, side, u) in enumerate(cases):
         X[lateral[side], s] = u
-    V = np.zeros_like(X)
-    gw = model.window_stations(model.line_stations(None, len(cases)), 0)
-    ref_A, ref_out = sysm.accelerations(X, V, gw, x_car, 0.0)
-    F, got_out = CompiledStepper(model).forces(X, V, gw, x_car, 0.0)
-    np.testing.assert_allclose(F * sysm.m_inv[:, None], ref_A, rtol=1e-8,
-                               atol=1e-8 * np.abs(ref_A).max())
-    for i, name in enumerate(OUT):
-        scale = np.abs(ref_out[:, :, i]).max() + 1e-30
-        np.testing.assert_allclose(got_out[:, :, i], ref_out[:, :, i], rtol=1e-8,
-                                   atol=1e-10 * scale, err_msg=name)
+    ref_out = kernel_forces_match(model, X, np.zeros_like(X), x_car)
     d_out = ref_out[0, :, O["D"]]  # (side, sample), the rail roll's shift hc phi included
     assert d_out[1, 0] - d_out[0, 0] == pytest.approx(-1e-4, abs=2e-5)
     # the shifted rail's wheel off its flange by u tan(angle): N falls from the unshifted case

@@ -85,25 +85,14 @@ def test_rail_roll_moves_the_contact_point_by_the_table_lever_arms(model):
     assert outs[1][O["ROLL"]] == pytest.approx(dphi, rel=1e-12)
 
 
-def test_compiled_kernel_matches_reference_on_a_rolled_rail(model):
+def test_compiled_kernel_matches_reference_on_a_rolled_rail(model, kernel_forces_match):
     """Flange and tread contacts, the wheels inside rail elements, the rails rolled and
     moving: every generalised force and contact output of the kernel equals the reference."""
-    from vtcd.coupled.kernels import CompiledStepper
-
     sysm = model.system
     rng = np.random.default_rng(4)
     x_car = model.x_start + 0.1234
     X = np.concatenate([_flanging_state(model, d, r, x_car)
                         for d, r in ((0.0065, 3e-3), (0.004, -1e-3), (-0.006, 2e-3))], 1)
     X[: sysm.n_t] += 1e-6 * rng.standard_normal((sysm.n_t, 3))
-    V = 1e-2 * rng.standard_normal(X.shape)
-    gw = model.window_stations(model.line_stations(None, 3), 0)
-    ref_A, ref_out = sysm.accelerations(X, V, gw, x_car, 0.0)
-    F, got_out = CompiledStepper(model).forces(X, V, gw, x_car, 0.0)
-    np.testing.assert_allclose(F * sysm.m_inv[:, None], ref_A, rtol=1e-8,
-                               atol=1e-8 * np.abs(ref_A).max())
-    for i, name in enumerate(OUT):
-        scale = np.abs(ref_out[:, :, i]).max() + 1e-30
-        np.testing.assert_allclose(got_out[:, :, i], ref_out[:, :, i], rtol=1e-8,
-                                   atol=1e-10 * scale, err_msg=name)
+    ref_out = kernel_forces_match(model, X, 1e-2 * rng.standard_normal(X.shape), x_car)
     assert np.abs(ref_out[0, :, O["ROLL"]]).max() > 1e-3  # the roll is in play
