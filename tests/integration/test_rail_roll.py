@@ -10,7 +10,7 @@ from vtcd.contact.wheelrail import F as TF
 from vtcd.coupled.rail_roll_check import (beam_on_discrete_supports, roll_checks,
                                           smeared_closed_forms, torsion_on_discrete_supports)
 from vtcd.coupled.simulation import RunSettings, Simulation
-from vtcd.coupled.variables import O, OUT
+from vtcd.coupled.variables import O
 
 
 @pytest.fixture(scope="module")
