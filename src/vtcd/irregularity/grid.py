@@ -18,6 +18,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from vtcd.track import elements
+
 
 def cell(x0: float, dx: float, n: int, x):
     """Cell k (0..n-2) and weight w in [0, 1] of x on the grid x0 + i dx (n points), clamped
@@ -38,13 +40,14 @@ def point_slope(values: np.ndarray, k):
 
 def hermite(z0, z1, m0, m1, w):
     """Cubic Hermite value and derivative (per unit w) on one cell from the end values z0, z1
-    and end slopes m0, m1 (per unit w) at w in [0, 1]."""
-    u = 1.0 - w
-    value = (1.0 + 2.0 * w) * u * u * z0 + w * u * u * m0 + w * w * (3.0 - 2.0 * w) * z1 \
-        + w * w * (w - 1.0) * m1
-    slope = 6.0 * w * (w - 1.0) * (z0 - z1) + (3.0 * w - 1.0) * (w - 1.0) * m0 \
-        + w * (3.0 * w - 2.0) * m1
-    return value, slope
+    and end slopes m0, m1 (per unit w) at w in [0, 1]: the beam elements' shape functions
+    (``vtcd.track.elements.hermite``) on a unit interval."""
+    N, dN = elements.hermite(w, 1.0), elements.hermite_d1(w, 1.0)
+
+    def combine(shape):
+        return shape[..., 0] * z0 + shape[..., 1] * m0 + shape[..., 2] * z1 + shape[..., 3] * m1
+
+    return combine(N), combine(dN)
 
 
 def on_grid(values: np.ndarray, x0: float, dx: float, x):
