@@ -102,8 +102,10 @@ def _map_method(fw, m, target, noise, cache_dir, progress, **options):
 
     if target == "cam.stiffness_z":
         # the CAM acts through the slab: a wider influence window and an adaptive damping
-        # (see vtcd.estimation.padmap)
-        options = {"window": (-9.0, 16.0), "damping_change": 10.0, "max_iter": 8, **options}
+        # (see vtcd.estimation.padmap); the far-field check is not measured on the CAM map
+        # and stays off there
+        options = {"window": (-9.0, 16.0), "damping_change": 10.0, "max_iter": 8,
+                   "far_field_limit": float("inf"), **options}
     settings = MapSettings(**options)
     prob = MapProblem(fw, target, m, sigma=noise, settings=settings, cache_dir=cache_dir,
                       progress=progress)

@@ -17,6 +17,20 @@ act on the same record: one batch of ``n_colours`` simulations, each with every
 coupled model (a coloured Jacobian); a record is attributed to the one perturbed pad of its
 colour whose xi lies in the window.
 
+Far field. The window is where a pad's own influence lies, not a bound on the model: a pad
+changes the wheelsets' lateral motion a little (through the contact geometry), the vehicle
+carries that change for a hundred metres and more, and where the vertical force is sensitive to
+the lateral position the far pads' changes add up. On the 500 m force map of the section 4.2
+line a single pad at 100 m still moved the force of wheelset 4 at 285 m by 9 N per 0.05 in ln k,
+and the colour of the 39 pads that included 210.15 m changed the force in that pad's window by
+up to 376 N beyond the pad's own change (one-pad differences at the map); in such records the
+coloured difference is not one pad's column, and the fit drifted (4-20 % low, errors of 14-73
+posterior sd at 207-214 m). Each record has one colour with no pad in its window (the colours
+span 13.65 m, the window 13 m): that colour's difference is far field only and measures the
+attribution's error. Records where its RMS exceeds ``far_field_limit`` of the attributed
+colours' RMS (the largest ratio within ``far_field_span`` pad spacings of the record) are left
+out of the fit, from the iteration that finds them on.
+
 Step. Levenberg-Marquardt-damped Gauss-Newton with a weak Gaussian prior on theta (centre the
 configuration's value, standard deviation ``prior_sd``), per-variable noise sigma given or
 estimated from the residual. With ``damping_change`` > 1 the damping adapts (Marquardt 1963):
@@ -64,6 +78,10 @@ class MapSettings:
     window: tuple[float, float] = WINDOW
     edge_margin: float = 3.0     # m: pads within this of the passed stretch's ends are fitted
     #                              but not reported (the rail ahead acts up to 3 m, WINDOW)
+    far_field_limit: float = 0.3  # records whose far-field (unattributed) difference exceeds
+    #                               this fraction of the attributed ones are left out; inf: none
+    far_field_span: float = 1.0  # pad spacings: a record's ratio is the largest within this
+    #                              of it (so that it has seen at least two free colours)
 
 
 @dataclass
@@ -84,6 +102,8 @@ class PadMap:
     information: tuple | None = None   # (H, b): the reported pads' likelihood in ln k in
     #                                    information form, exp(-u'Hu/2 + u'b), the other pads
     #                                    integrated out (``reported_information``)
+    fit_rows: np.ndarray | None = None  # (channels x records,) bool: the rows fitted (False:
+    #                                     left out by the far-field check)
 
     @property
     def stiffness(self) -> np.ndarray:
@@ -219,38 +239,76 @@ class MapProblem:
         return {c.name: np.asarray(got[c.name], dtype=float)[:, self.mask]
                 for c in self.channels}
 
+    def _attributed(self, pos: np.ndarray):
+        """Per colour, the pad of that colour whose xi = pos - x_pad lies in the window of
+        each record position ``pos``: (pad index (colours, n), in window (colours, n))."""
+        lo, hi = self.settings.window
+        px = self.pad_x_all
+        pad = np.zeros((self.colours, pos.size), int)
+        ok = np.zeros((self.colours, pos.size), bool)
+        for c in range(self.colours):
+            pads = self.active[self.active % self.colours == c]
+            if pads.size == 0:
+                continue
+            k = np.searchsorted(px[pads], pos - lo, side="right") - 1
+            j = pads[np.clip(k, 0, None)]
+            xi = pos - px[j]
+            pad[c], ok[c] = j, (k >= 0) & (xi >= lo) & (xi <= hi)
+        return pad, ok
+
     def jacobian(self, sims: dict, log_k_line: np.ndarray):
         """Sparse d y / d ln k (rows: channels x records, columns: active pads) from a batch
         whose sample 0 is the base and sample 1 + c has colour c scaled by exp(delta)."""
         import scipy.sparse as sp
 
-        lo, hi = self.settings.window
-        px = self.pad_x_all
-        col_of = -np.ones(px.size, int)
+        col_of = -np.ones(self.pad_x_all.size, int)
         col_of[self.active] = np.arange(self.active.size)
         xr = self.x_rec[self.mask]
         n_r = xr.size
         rows, cols, vals = [], [], []
         for ci, ch in enumerate(self.channels):
             base = sims[ch.name][0]
-            pos = xr + self.wheel_x[ch.wheelset - 1]
+            pad, ok = self._attributed(xr + self.wheel_x[ch.wheelset - 1])
             for c in range(self.colours):
-                pads = self.active[self.active % self.colours == c]
-                if pads.size == 0:
-                    continue
-                k = np.searchsorted(px[pads], pos - lo, side="right") - 1
-                ok = k >= 0
-                j = pads[np.clip(k, 0, None)]
-                xi = pos - px[j]
-                ok &= (xi >= lo) & (xi <= hi)
-                r = np.flatnonzero(ok)
+                r = np.flatnonzero(ok[c])
                 d = (sims[ch.name][1 + c][r] - base[r]) / self.settings.delta
                 rows.append(ci * n_r + r)
-                cols.append(col_of[j[r]])
+                cols.append(col_of[pad[c, r]])
                 vals.append(d)
         rows, cols, vals = (np.concatenate(a) for a in (rows, cols, vals))
         return sp.csr_matrix((vals, (rows, cols)), shape=(len(self.channels) * n_r,
                                                           self.active.size))
+
+    def far_field_ratio(self, sims: dict) -> np.ndarray:
+        """Per row (channels x records): RMS of the coloured differences of the colours with
+        no pad in the record's window (far field only, which the Jacobian leaves out) over
+        the RMS of the attributed ones, the largest within ``far_field_span`` of the record
+        (one colour is free at a record, a different one a pad spacing on)."""
+        from scipy.ndimage import maximum_filter1d
+
+        xr = self.x_rec[self.mask]
+        step = float(np.median(np.diff(xr))) if xr.size > 1 else 1.0
+        span = self.settings.far_field_span * self.fw.pad_spacing
+        size = 2 * int(round(span / step)) + 1
+        out = []
+        for ch in self.channels:
+            d = np.asarray([sims[ch.name][1 + c] - sims[ch.name][0]
+                            for c in range(self.colours)])
+            _, ok = self._attributed(xr + self.wheel_x[ch.wheelset - 1])
+            # a colour without active pads changes nothing and is no sample of the far field
+            free = ~ok & self._colour_used()[:, None]
+            n_in, n_out = ok.sum(0), free.sum(0)
+            att = np.sqrt(np.sum(np.where(ok, d, 0.0) ** 2, 0) / np.maximum(n_in, 1))
+            far = np.sqrt(np.sum(np.where(free, d, 0.0) ** 2, 0) / np.maximum(n_out, 1))
+            # a record with no attributed change at all is judged against the channel's own
+            # typical attributed change
+            floor = 0.1 * float(np.median(att)) if np.any(att > 0) else 1.0
+            ratio = np.where(n_out > 0, far / np.maximum(att, max(floor, 1e-300)), 0.0)
+            out.append(maximum_filter1d(ratio, size, mode="nearest"))
+        return np.concatenate(out)
+
+    def _colour_used(self) -> np.ndarray:
+        return np.isin(np.arange(self.colours), self.active % self.colours)
 
     def batch(self, log_k_line: np.ndarray) -> np.ndarray:
         """Base line plus one line per colour with that colour's active pads perturbed."""
@@ -284,18 +342,27 @@ def _sigma_per_variable(sigma, variables):
     return {variables[0]: float(sigma)}
 
 
-def _noise(problem: MapProblem, r: np.ndarray, dof: float) -> np.ndarray:
-    """Per-row noise sigma: given, else the residual's RMS per variable (dof-corrected)."""
+def _noise(problem: MapProblem, r: np.ndarray, dof: float, use=None) -> np.ndarray:
+    """Per-row noise sigma: given, else the residual's RMS per variable (dof-corrected) over
+    the rows in ``use`` (default all)."""
     var_rows = problem.row_variable()
+    use = np.ones(r.size, bool) if use is None else use
     sig = np.empty(len(problem.variables))
     for i, v in enumerate(problem.variables):
         if problem.sigma_given is not None:
             sig[i] = problem.sigma_given[v]
         else:
-            rv = r[var_rows == i]
-            frac = rv.size / r.size
+            rv = r[(var_rows == i) & use]
+            frac = rv.size / max(int(use.sum()), 1)
             sig[i] = np.sqrt(np.sum(rv**2) / max(rv.size - frac * dof, 1.0))
     return sig[var_rows], dict(zip(problem.variables, sig.tolist()))
+
+
+def _score(problem: MapProblem, r: np.ndarray, use: np.ndarray) -> float:
+    """Sum over variables of ln RMS of the residual rows in ``use``."""
+    rows = problem.row_variable()
+    return float(sum(np.log(np.sqrt(np.mean(r[(rows == i) & use] ** 2)) + 1e-300)
+                     for i in range(len(problem.variables))))
 
 
 def fit_level(problem: MapProblem, log_k_line: np.ndarray) -> np.ndarray:
@@ -331,15 +398,20 @@ def estimate_map(problem: MapProblem, log_k_start: np.ndarray | None = None) -> 
     act = problem.active
     p_inv = np.where(problem.passed, 1.0 / s.prior_sd**2, 1.0 / s.edge_sd**2)
     lam, history, it = s.damping, [], 0
-    best, retried = None, False
+    best, best_r, retried = None, None, False
+    use = np.ones(len(problem.channels) * int(problem.mask.sum()), bool)  # rows in the fit
     for it in range(1, s.max_iter + 1):
         sims = problem._simulate(problem.batch(line))
         r = problem.residual(sims)
         J = problem.jacobian(sims, line)
-        sig_rows, sig = _noise(problem, r, act.size)
-        rows = problem.row_variable()
-        score = float(sum(np.log(np.sqrt(np.mean(r[rows == i] ** 2)) + 1e-300)
-                          for i in range(len(problem.variables))))  # sum of ln RMS per variable
+        if np.isfinite(s.far_field_limit):
+            far = problem.far_field_ratio(sims) > s.far_field_limit
+            if np.any(far & use):
+                use &= ~far
+                if best is not None:   # compared on the same rows
+                    best = (_score(problem, best_r, use),) + best[1:]
+        sig_rows, sig = _noise(problem, r, act.size, use)
+        score = _score(problem, r, use)
         if best is not None and score > best[0] - 1e-4:
             if retried or s.damping_change <= 1 or lam * s.damping_change > s.max_damping:
                 problem.progress(f"iteration {it}: residual no longer falls; keeping "
@@ -355,25 +427,26 @@ def estimate_map(problem: MapProblem, log_k_start: np.ndarray | None = None) -> 
         if best is not None and not retried and s.damping_change > 1:
             lam = max(lam / s.damping_change, 1e-8)
         retried = False
-        w = 1.0 / sig_rows**2
+        w = np.where(use, 1.0 / sig_rows**2, 0.0)
         th = line[act]
         JW = J.multiply(w[:, None]).tocsr()
         H = (J.T @ JW).toarray()
         g = JW.T @ r - p_inv * (th - theta_p)
         A = H + np.diag(p_inv)
         fit = {c.name: sims[c.name][0] for c in problem.channels}
-        best = (score, it, line, A, H, sig, fit, g, line)
+        best, best_r = (score, it, line, A, H, sig, fit, g, line), r
         step = np.linalg.solve(A + lam * np.diag(np.diag(A)), g)
         step = np.clip(step, -s.max_step, s.max_step)
         sd = np.sqrt(np.diag(np.linalg.inv(A)))
         largest = float(np.abs(step[problem.passed]).max())
         relative = float(np.abs(step / sd)[problem.passed].max())
+        left_out = int(use.size - use.sum())
         history.append({"iteration": it, "rms": {v: float(x) for v, x in sig.items()},
-                        "max_step": largest, "damping": lam})
+                        "max_step": largest, "damping": lam, "far_field_records": left_out})
         problem.progress(f"iteration {it}: residual RMS "
                          + ", ".join(f"{v} {x:.4g}" for v, x in sig.items())
                          + f"; largest ln-k step {largest:.4f} ({relative:.2f} sd, "
-                         f"damping {lam:.2g})")
+                         f"damping {lam:.2g}; {left_out} far-field records left out)")
         line = line.copy()
         line[act] += step
         if relative < s.tol:
@@ -396,7 +469,7 @@ def estimate_map(problem: MapProblem, log_k_start: np.ndarray | None = None) -> 
     info = reported_information(H, g, lin[act], theta_p, p_inv, problem.reported)
     return PadMap(problem.pad_x_all[act][keep], act[keep], line[act][keep],
                   cov[np.ix_(keep, keep)], cov_like[np.ix_(keep, keep)], sig, problem.n_sims,
-                  it, history, baseline, fitted, problem.y, line, info)
+                  it, history, baseline, fitted, problem.y, line, info, use)
 
 
 def reported_information(H, g, u0, theta_p, p_inv, reported):
