@@ -5,15 +5,16 @@
 * ``"csr"``: the fixed matrices as CSR over every row, the stations as entry lists and dense
   per-station blocks (the consistent CA mortar cells, 27 x 27 each): ``_csr_sub``,
   ``entries_sub`` and ``_blocks_sub``.
-* ``"structured"`` (default): the fixed stiffness on its non-empty rows, for one sample the
-  banded slab-plate rows as row windows (a contiguous run of columns each, padded to lanes of
-  four: a dense dot product in four partial sums) and the others as CSR, for several samples as
-  CSR with four entries per update of the row's sample vector; the fixed damping as its
-  diagonal (applied by the stepper in its predictor's sweep) plus CSR rows. The
-  per-sample station parts (pads, and a random CA mortar stiffness with the fixed stiffness of
-  the plate rows it covers) are assembled per sample once per window shift: the cells overlap,
-  so the assembled plate rows of the 8-slab window hold 24,480 entries where the cells hold
-  92,160. One sample reads them in full, a batch as symmetric upper triangles.
+* ``"structured"`` (default): the fixed stiffness as a block-periodic stencil
+  (``PeriodicStencil``: the window is identical slab blocks along a uniform rail, so one
+  block's rows, 4,064 entries, stand for all of its 32,492, and each entry multiplies the
+  same DOF of every block, and of every sample, in one contiguous run) plus CSR rows for the
+  rest (the window's ends: 221 entries); the fixed damping as its diagonal (applied by the
+  stepper in its predictor's sweep) plus CSR rows. The per-sample station parts (pads, and a
+  random CA mortar stiffness with the fixed stiffness of the plate rows it covers) are
+  assembled per sample once per window shift: the cells overlap, so the assembled plate rows
+  of the 8-slab window hold 24,480 entries where the cells hold 92,160. One sample reads them
+  in full, a batch as symmetric upper triangles.
 
 The layouts agree to round-off (tests/unit/track/test_track_product.py);
 benchmarks/simulation_speed.py times them against each other.
@@ -29,11 +30,8 @@ from vtcd.errors import ModelError
 from vtcd.track.operator import STATION_KEYS
 
 U = numba.uint64  # unsigned gathers: no negative-index wraparound test (see kernels.U)
-# A row keeps a dense run of at most this many columns for the one-sample product (a plate row
-# has 27 entries within 33 columns; 40 measured best of 16 to 64)
-WINDOW_COLUMNS = 40
-WINDOW_FILL = 0.5  # a row filling less of its run stays CSR (rail rows, pads)
-WINDOW_LANES = 4  # a run's width is a multiple of this (``windows_sub``)
+# The one-sample periodic product sums this many slab blocks of a row at once, in registers
+PERIOD_LANES = 8
 MODES = {"csr": 0, "structured": 1}
 CAM_CELLS = "cam.stiffness_z"  # the key whose stations are the dense CA mortar cells
 
@@ -170,22 +168,130 @@ def diagonal_sub(d, X, F):
 
 
 @numba.njit(cache=True, fastmath=True)
-def windows_sub(rows, lo, ptr, val, X, F):
-    """One sample: F[rows[k]] -= val[ptr[k]:ptr[k+1]] . X[lo[k]:lo[k] + width, 0], each width
-    a multiple of WINDOW_LANES: four partial sums over consecutive columns, which the
-    compiler packs into one vector (measured 1.6x faster on the plate rows than one sum,
-    whose vector loop left most of a 27-to-33-column run to its scalar remainder)."""
-    x = X[:, 0]
-    for k in range(rows.size):
-        p, l = ptr[k], lo[k]
-        a0, a1, a2, a3 = 0.0, 0.0, 0.0, 0.0
-        for j in range(0, ptr[k + 1] - p, 4):
-            q, c = U(p + j), U(l + j)
-            a0 += val[q] * x[c]
-            a1 += val[q + U(1)] * x[c + U(1)]
-            a2 += val[q + U(2)] * x[c + U(2)]
-            a3 += val[q + U(3)] * x[c + U(3)]
-        F[U(rows[k]), 0] -= (a0 + a1) + (a2 + a3)
+def periodic_sub(per, X, F):
+    """F[p B + r] -= sum_q val[q] X[(p + shift[q] - 1) B + col[q]] for every block p of the
+    block-periodic stencil ``per`` (``PeriodicStencil.arrays``), columns outside the blocks
+    read as zero."""
+    ptr, col, shift, val, P, xt, ft = per
+    if X.shape[1] == 1:
+        _periodic_one(ptr, col, shift, val, P, xt, ft, X, F)
+    else:
+        _periodic_batch(ptr, col, shift, val, P, X, F)
+
+
+@numba.njit(cache=True, fastmath=True)
+def _periodic_one(ptr, col, shift, val, P, xt, ft, X, F):
+    """One sample: the blocks copied side by side (xt[j, p + 1] = X[p B + j], a zero block at
+    either end), so that each stencil entry multiplies eight blocks at once, summed in eight
+    registers (measured 1.8x faster than the plate rows as dense row runs and the rest as
+    CSR)."""
+    B = ptr.size - 1
+    for p in range(P):
+        for j in range(B):
+            xt[U(j), U(p + 1)] = X[U(p * B + j), 0]
+    for r in range(B):
+        for m0 in range(0, P, PERIOD_LANES):
+            a0 = a1 = a2 = a3 = a4 = a5 = a6 = a7 = 0.0
+            for q in range(ptr[r], ptr[r + 1]):
+                v, j, c = val[U(q)], U(col[U(q)]), U(shift[U(q)] + m0)
+                a0 += v * xt[j, c]
+                a1 += v * xt[j, c + U(1)]
+                a2 += v * xt[j, c + U(2)]
+                a3 += v * xt[j, c + U(3)]
+                a4 += v * xt[j, c + U(4)]
+                a5 += v * xt[j, c + U(5)]
+                a6 += v * xt[j, c + U(6)]
+                a7 += v * xt[j, c + U(7)]
+            o = U(m0)
+            ft[U(r), o], ft[U(r), o + U(1)], ft[U(r), o + U(2)] = a0, a1, a2
+            ft[U(r), o + U(3)], ft[U(r), o + U(4)], ft[U(r), o + U(5)] = a3, a4, a5
+            ft[U(r), o + U(6)], ft[U(r), o + U(7)] = a6, a7
+    for p in range(P):
+        for r in range(B):
+            F[U(p * B + r), 0] -= ft[U(r), U(p)]
+
+
+@numba.njit(cache=True, fastmath=True)
+def _periodic_batch(ptr, col, shift, val, P, X, F):
+    """Several samples: row by row of each block, four entries per update of the row's
+    samples (as ``rows_csr_sub``), the columns from the stencil; an inner block reads only
+    track DOFs, the first and last are checked entry by entry."""
+    S = X.shape[1]
+    B = ptr.size - 1
+    for r in range(B):
+        a, b = ptr[r], ptr[r + 1]
+        for p in range(P):
+            i = U(p * B + r)
+            q = a
+            if 0 < p < P - 1:
+                while q + 3 < b:
+                    v0, v1, v2, v3 = val[U(q)], val[U(q + 1)], val[U(q + 2)], val[U(q + 3)]
+                    j0 = U((p + shift[U(q)] - 1) * B + col[U(q)])
+                    j1 = U((p + shift[U(q + 1)] - 1) * B + col[U(q + 1)])
+                    j2 = U((p + shift[U(q + 2)] - 1) * B + col[U(q + 2)])
+                    j3 = U((p + shift[U(q + 3)] - 1) * B + col[U(q + 3)])
+                    for s in range(S):
+                        F[i, U(s)] -= ((v0 * X[j0, U(s)] + v1 * X[j1, U(s)])
+                                       + (v2 * X[j2, U(s)] + v3 * X[j3, U(s)]))
+                    q += 4
+            while q < b:
+                blk = p + shift[U(q)] - 1
+                if 0 <= blk < P:
+                    v, j = val[U(q)], U(blk * B + col[U(q)])
+                    for s in range(S):
+                        F[i, U(s)] -= v * X[j, U(s)]
+                q += 1
+
+
+class PeriodicStencil:
+    """A matrix on P blocks of B DOFs whose rows repeat from block to block (the track window:
+    identical slabs, uniform rails), as one block's rows with their column offsets (the
+    stencil, taken from the middle block) and the remainder A - stencil (CSR rows: the window's
+    ends, and whatever does not repeat). ``periodic_sub`` plus the remainder is A X to
+    round-off for any matrix of this shape; the fewer entries the remainder holds, the faster.
+    Row r of block p reads the blocks p - 1, p, p + 1 (shift 0, 1, 2)."""
+
+    def __init__(self, A: sp.csr_matrix, block: int):
+        A = A.tocsr()
+        A.sort_indices()
+        n = A.shape[0]
+        if block <= 0 or n % block:
+            raise ModelError(f"{n} track DOFs are not whole blocks of {block}")
+        self.block, self.periods = block, n // block
+        mid = self.periods // 2 * block
+        rows = slice(A.indptr[mid], A.indptr[mid + block])
+        offset = A.indices[rows] - mid + block  # in [0, 3 block) for a three-block stencil
+        keep = (offset >= 0) & (offset < 3 * block)
+        counts = np.diff(A.indptr[mid:mid + block + 1])
+        row_of = np.repeat(np.arange(block), counts)[keep]
+        self.ptr = np.r_[0, np.cumsum(np.bincount(row_of, minlength=block))].astype(np.int64)
+        self.col = (offset[keep] % block).astype(np.int64)
+        self.shift = (offset[keep] // block).astype(np.int64)
+        self.val = A.data[rows][keep].astype(float)
+        self.remainder = _nonempty_rows(A - self._as_matrix(n, row_of)) if A.nnz else \
+            _empty_rows()
+
+    def _as_matrix(self, n: int, row_of: np.ndarray) -> sp.csr_matrix:
+        """The stencil applied to every block, entries outside the blocks left out."""
+        p = np.arange(self.periods)[:, None]
+        rows = p * self.block + row_of[None]
+        cols = (p + self.shift[None] - 1) * self.block + self.col[None]
+        inside = (cols >= 0) & (cols < n)
+        vals = np.broadcast_to(self.val, rows.shape)
+        return sp.csr_matrix((vals[inside], (rows[inside], cols[inside])), shape=(n, n))
+
+    def arrays(self):
+        """The tuple ``periodic_sub`` reads, with the one-sample product's scratch (the zero
+        blocks at either end of xt are never written; lanes past the last block read zeros)."""
+        xt = np.zeros((self.block, self.periods + 2 + PERIOD_LANES))
+        ft = np.zeros((self.block, self.periods + PERIOD_LANES))
+        return self.ptr, self.col, self.shift, self.val, self.periods, xt, ft
+
+
+def no_stencil():
+    """An empty stencil tuple (no rows) of ``periodic_sub``'s types."""
+    return (np.zeros(1, np.int64), np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0), 0,
+            np.zeros((0, 1)), np.zeros((0, 1)))
 
 
 @numba.njit(cache=True, fastmath=True)
@@ -317,41 +423,6 @@ def _empty_rows():
     return (np.zeros(0, np.int64), np.zeros(1, np.int64), np.zeros(0, np.int64), np.zeros(0))
 
 
-def _windows(A: sp.csr_matrix, width: int, fill: float):
-    """Row windows of A: each row whose densest run of at most ``width`` columns is filled to
-    at least ``fill`` keeps that run dense as (rows, lo, ptr, val), its width padded with
-    zeros to a multiple of WINDOW_LANES; every other entry is returned as a matrix of A's
-    shape."""
-    A = A.tocsr()
-    A.sort_indices()
-    rows, lo, ptr, vals, rest = [], [], [0], [], ([], [], [])
-    for i in np.flatnonzero(np.diff(A.indptr) > 0):
-        c, v = A.indices[A.indptr[i]:A.indptr[i + 1]], A.data[A.indptr[i]:A.indptr[i + 1]]
-        covered = np.searchsorted(c, c + width) - np.arange(c.size)
-        start = c[int(np.argmax(covered))]
-        inside = (c >= start) & (c < start + width)
-        span = c[inside].max() - start + 1
-        if inside.sum() < fill * span:
-            inside[:] = False
-        else:
-            span = -(-span // WINDOW_LANES) * WINDOW_LANES  # zeros to whole lanes
-            start = min(start, A.shape[1] - span)  # (at the last columns: the run starts earlier)
-            run = np.zeros(span)
-            run[c[inside] - start] = v[inside]
-            rows.append(i)
-            lo.append(start)
-            ptr.append(ptr[-1] + span)
-            vals.append(run)
-        rest[0].append(np.full((~inside).sum(), i))
-        rest[1].append(c[~inside])
-        rest[2].append(v[~inside])
-    r, c, v = (np.concatenate(p) for p in rest)
-    outside = sp.csr_matrix((v, (r.astype(np.int64), c.astype(np.int64))), shape=A.shape)
-    win = (np.array(rows, np.int64), np.array(lo, np.int64), np.array(ptr, np.int64),
-           np.concatenate(vals) if vals else np.zeros(0))
-    return win, outside
-
-
 @numba.njit(cache=True, fastmath=True)
 def symmetric_per_sample_sub(rows, ptr, idx, val, X, F):
     """F -= A_s X[:, s] for symmetric matrices A_s given by their upper triangles (row k's
@@ -451,9 +522,9 @@ def _add_scaled(pos, vals, gid, scales, out):
 
 
 def structured_parts(sysm):
-    """The structured layout of a CoupledSystem's track matrices: fixed stiffness as row
-    windows and CSR rows (one sample) and as CSR rows (several), fixed damping as its diagonal and CSR rows, and
-    the per-sample stiffness and damping (PerSampleRows, or None)."""
+    """The structured layout of a CoupledSystem's track matrices: fixed stiffness as a
+    block-periodic stencil and its remainder (PeriodicStencil), fixed damping as its diagonal
+    and CSR rows, and the per-sample stiffness and damping (PerSampleRows, or None)."""
     K, C = sysm.K_fix.tocsr(), sysm.C_fix.tocsr()
     structures, n = sysm.track.structures, sysm.n_t
     parts = {"K": [], "C": []}
@@ -469,16 +540,14 @@ def structured_parts(sysm):
         base = sp.csr_matrix((coo.data[inside], (coo.row[inside], coo.col[inside])), shape=(n, n))
         K = sp.csr_matrix((coo.data[~inside], (coo.row[~inside], coo.col[~inside])),
                           shape=(n, n))
-    k_rows = _nonempty_rows(K) if K.nnz else _empty_rows()
-    k_win, outside = _windows(K, WINDOW_COLUMNS, WINDOW_FILL)
-    k_out = _nonempty_rows(outside) if outside.nnz else _empty_rows()
+    k_per = PeriodicStencil(K, sysm.track.block)
     c_diag = C.diagonal().copy()
     C = (C - sp.diags(c_diag)).tocsr()
     C.eliminate_zeros()
     c_rows = _nonempty_rows(C) if C.nnz else _empty_rows()
     k_var = PerSampleRows(n, base, parts["K"]) if parts["K"] else None
     c_var = PerSampleRows(n, sp.csr_matrix((n, n)), parts["C"]) if parts["C"] else None
-    return k_rows, k_win, k_out, (c_diag, c_rows), k_var, c_var
+    return k_per, (c_diag, c_rows), k_var, c_var
 
 
 @numba.njit(cache=True)
@@ -493,7 +562,7 @@ def _per_sample_sub(p, X, F):
 def track_sub(trk, X, V, F):
     """F -= K(sample) X + C(sample) V on the track rows, in the layout ``trk`` (see
     ``TrackProduct.arrays``)."""
-    (mode, n_t, k_ptr, k_idx, k_val, c_ptr, c_idx, c_val, kr, kw, ko, cr, kp, cp, g, b,
+    (mode, n_t, k_ptr, k_idx, k_val, c_ptr, c_idx, c_val, per, rest, cr, kp, cp, g, b,
      scales) = trk
     if mode == 0:
         _csr_sub(k_ptr, k_idx, k_val, X, F, n_t)
@@ -501,11 +570,8 @@ def track_sub(trk, X, V, F):
         entries_sub(g[0], g[1], g[2], g[3], g[4], g[5], scales, X, V, F)
         _blocks_sub(b[0], b[1], b[2], b[3], b[4], b[5], scales, X, V, F)
         return
-    if X.shape[1] == 1:
-        windows_sub(kw[0], kw[1], kw[2], kw[3], X, F)
-        rows_csr_sub(ko[0], ko[1], ko[2], ko[3], X, F)
-    else:
-        rows_csr_sub(kr[0], kr[1], kr[2], kr[3], X, F)
+    periodic_sub(per, X, F)
+    rows_csr_sub(rest[0], rest[1], rest[2], rest[3], X, F)
     diagonal_sub(cr[0], V, F)
     rows_csr_sub(cr[1][0], cr[1][1], cr[1][2], cr[1][3], V, F)
     _per_sample_sub(kp, X, F)
@@ -527,7 +593,7 @@ class TrackProduct:
         self.mode, self.n_t = MODES[layout], sysm.n_t
         none = _empty_rows()
         self.k = self.c = (np.zeros(1, np.int64), np.zeros(0, np.int64), np.zeros(0))
-        self.kr = self.kw = self.ko = none
+        self.k_per = None
         self.cr = (np.zeros(0), none)
         self.k_var = self.c_var = None
         self.keys = []
@@ -539,12 +605,12 @@ class TrackProduct:
             self.c = (C.indptr.astype(np.int64), C.indices.astype(np.int64), C.data.copy())
             self.keys = list(sysm.varying)
         else:
-            self.kw = (np.zeros(0, np.int64),) * 2 + (np.zeros(1, np.int64), np.zeros(0))
-            (self.kr, self.kw, self.ko, self.cr, self.k_var,
-             self.c_var) = structured_parts(sysm)
+            self.k_per, self.cr, self.k_var, self.c_var = structured_parts(sysm)
         # the entry lists and blocks index the scales by the position of their key in keys
         self.g, self.b = station_layout(sysm.track.structures, self.keys)
         self._gw = self._scales = self._kp = self._cp = None
+        self._per = (no_stencil(), _empty_rows()) if self.k_per is None else \
+            (self.k_per.arrays(), self.k_per.remainder)
 
     def set_stations(self, gw: dict, S: int):
         """Per-station values of the window (``gw[key]`` (n_stations, S)); the per-sample
@@ -569,7 +635,7 @@ class TrackProduct:
         """The tuple ``track_sub`` reads; without ``diagonal`` the structured layout leaves out
         the damping's diagonal (the stepper applies it in its predictor: ``damping_diagonal``)."""
         cr = self.cr if diagonal else (np.zeros(0), self.cr[1])
-        return (self.mode, self.n_t, *self.k, *self.c, self.kr, self.kw, self.ko, cr,
+        return (self.mode, self.n_t, *self.k, *self.c, *self._per, cr,
                 self._kp, self._cp, self.g, self.b, self._scales)
 
     def damping_diagonal(self, n: int) -> np.ndarray:

@@ -68,6 +68,7 @@ class TrackOperator:
         self.track = track
         lay = track.layout
         self.n = track.n_dof
+        self.block = lay.block  # DOFs of one slab block (the window moves by whole blocks)
         self.K_fixed = (track.parts["rail"] + track.parts["slab"]).tocsr()
         self.m_lumped = track.mass_lumped.copy()
         if np.any(self.m_lumped <= 0):

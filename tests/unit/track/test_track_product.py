@@ -112,27 +112,55 @@ def test_product_without_its_diagonal_plus_the_damping_diagonal_is_the_whole(ope
     assert (layout == "csr") == (not np.any(product.damping_diagonal(operator.n)))
 
 
-def test_row_windows_are_whole_lanes_inside_the_matrix():
-    """Each window's width is a multiple of WINDOW_LANES and lies inside the columns (a run at
-    the last columns starts earlier); windows plus the rest are the matrix."""
+def _block_periodic(B, P, rng):
+    """A random matrix on P blocks of B DOFs whose rows repeat from block to block (reaching one
+    block either side), with its first and last blocks' rows changed (the window's ends)."""
     import scipy.sparse as sp
 
-    from vtcd.coupled.track_product import WINDOW_LANES, _windows
+    one = sp.random(B, 3 * B, density=0.08, random_state=int(rng.integers(1 << 30)), format="csr")
+    rows, cols, vals = [], [], []
+    for p in range(P):
+        c = one.tocoo()
+        col = c.col + (p - 1) * B
+        inside = (col >= 0) & (col < P * B)
+        rows.append(c.row[inside] + p * B)
+        cols.append(col[inside])
+        vals.append(c.data[inside])
+    A = sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                      shape=(P * B, P * B)).tolil()
+    for i in (0, 1, P * B - 1):
+        A[i, i] = rng.normal()
+    return A.tocsr()
 
-    rng = np.random.default_rng(3)
-    n = 60
-    A = sp.random(n, n, density=0.05, random_state=4, format="lil")
-    for i in range(n):  # banded rows of 9 to 13 columns, the last ones against the right edge
-        w = 9 + i % 5
-        lo = min(i, n - w)
-        A[i, lo:lo + w] = rng.normal(size=w)
-    A = A.tocsr()
-    (rows, lo, ptr, val), rest = _windows(A, 16, 0.5)
-    assert rows.size > n // 2
-    widths = np.diff(ptr)
-    assert np.all(widths % WINDOW_LANES == 0)
-    assert np.all(lo >= 0) and np.all(lo + widths <= n)
-    dense = rest.toarray()
-    for k, i in enumerate(rows):
-        dense[i, lo[k]:lo[k] + widths[k]] += val[ptr[k]:ptr[k + 1]]
-    np.testing.assert_array_equal(dense, A.toarray())
+
+@pytest.mark.parametrize("periods", [1, 2, 3, 8, 11])
+@pytest.mark.parametrize("n_samples", [1, 2, 5, 16])
+def test_the_periodic_stencil_and_its_remainder_apply_the_matrix(periods, n_samples):
+    """Against scipy's product; a repeating matrix leaves only its changed end rows (and the
+    entries the ends cut off) to the remainder."""
+    from vtcd.coupled.track_product import PeriodicStencil, periodic_sub, rows_csr_sub
+
+    rng = np.random.default_rng(periods * 100 + n_samples)
+    B = 13
+    A = _block_periodic(B, periods, rng)
+    per = PeriodicStencil(A, B)
+    X = rng.normal(size=(periods * B + 4, n_samples))  # rows past the blocks: not track DOFs
+    F = np.zeros_like(X)
+    periodic_sub(per.arrays(), X, F)
+    rest = per.remainder
+    rows_csr_sub(rest[0], rest[1], rest[2], rest[3], X, F)
+    expected = -(A @ X[:periods * B])
+    np.testing.assert_allclose(F[:periods * B], expected, rtol=1e-12,
+                               atol=1e-12 * np.abs(expected).max())
+    assert np.all(F[periods * B:] == 0.0)
+    if periods >= 3:  # the middle block repeats: the stencil carries most entries
+        assert rest[3].size < A.nnz / 2
+
+
+def test_a_matrix_that_is_not_whole_blocks_is_refused():
+    import scipy.sparse as sp
+
+    from vtcd.coupled.track_product import PeriodicStencil
+
+    with pytest.raises(ModelError, match="not whole blocks of 4"):
+        PeriodicStencil(sp.identity(10, format="csr"), 4)
