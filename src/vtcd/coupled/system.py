@@ -345,11 +345,13 @@ def _beam_shape(s: float, h: float, p: np.ndarray) -> np.ndarray:
 
 HERTZ_SERIES_ITERATIONS = 6
 # The roll inside an element, which moves the contact point laterally (hc phi) and so the table
-# row, by false position: at most this many passes after the bracket, stopping when a pass no
-# longer moves the roll by more than ROLL_TOLERANCE (0: to the last bit, so that the result
-# does not hang on the number of passes, which round-off in the inputs could change)
+# row, by false position: at most this many passes after the bracket, stopping when a pass
+# moves the roll by ROLL_TOLERANCE or less. 1e-15 rad moves the contact point by 1e-16 m (hc
+# about 0.14 m), below round-off of the rail's displacement; a tolerance of 0 (to the last bit)
+# gave the same forces but spent about 60 % of the contact's time on passes in the last bits,
+# where false position crawls (benchmarks/simulation_speed.py, one sample)
 ROLL_ITERATIONS = 40
-ROLL_TOLERANCE = 0.0
+ROLL_TOLERANCE = 1e-15  # rad
 ROLL_BRACKET_EXPANSIONS = 8  # doublings of the bracket where the torque grew on the way
 
 # Share of the rail's roll rate in the creepages (the head's slip velocity hc * d(phi)/dt, ey *
