@@ -5,11 +5,12 @@
 * ``"csr"``: the fixed matrices as CSR over every row, the stations as entry lists and dense
   per-station blocks (the consistent CA mortar cells, 27 x 27 each): ``_csr_sub``,
   ``entries_sub`` and ``_blocks_sub``.
-* ``"structured"`` (default): the fixed stiffness as a block-periodic stencil
+* ``"structured"`` (default): the fixed stiffness, for one sample as a block-periodic stencil
   (``PeriodicStencil``: the window is identical slab blocks along a uniform rail, so one
-  block's rows, 4,064 entries, stand for all of its 32,492, and each entry multiplies the
-  same DOF of every block, and of every sample, in one contiguous run) plus CSR rows for the
-  rest (the window's ends: 221 entries); the fixed damping as its diagonal (applied by the
+  block's rows, 4,064 entries, stand for all 32,492 of the 8-slab window, and each entry
+  multiplies the same DOF of eight blocks at once) plus CSR rows for the rest (the window's
+  ends: 221 entries), for several samples as CSR rows with four entries per update of the
+  row's sample vector; the fixed damping as its diagonal (applied by the
   stepper in its predictor's sweep) plus CSR rows. The per-sample station parts (pads, and a
   random CA mortar stiffness with the fixed stiffness of the plate rows it covers) are
   assembled per sample once per window shift: the cells overlap, so the assembled plate rows
@@ -170,38 +171,30 @@ def diagonal_sub(d, X, F):
 @numba.njit(cache=True, fastmath=True)
 def periodic_sub(per, X, F):
     """F[p B + r] -= sum_q val[q] X[(p + shift[q] - 1) B + col[q]] for every block p of the
-    block-periodic stencil ``per`` (``PeriodicStencil.arrays``), columns outside the blocks
-    read as zero."""
+    block-periodic stencil ``per`` (``PeriodicStencil.arrays``), one sample, columns outside
+    the blocks read as zero. The blocks are copied side by side (xt[j, p + 1] = X[p B + j], a
+    zero block at either end), so that each stencil entry multiplies eight blocks at once,
+    summed in eight registers."""
     ptr, col, shift, val, P, xt, ft = per
-    if X.shape[1] == 1:
-        _periodic_one(ptr, col, shift, val, P, xt, ft, X, F)
-    else:
-        _periodic_batch(ptr, col, shift, val, P, X, F)
-
-
-@numba.njit(cache=True, fastmath=True)
-def _periodic_one(ptr, col, shift, val, P, xt, ft, X, F):
-    """One sample: the blocks copied side by side (xt[j, p + 1] = X[p B + j], a zero block at
-    either end), so that each stencil entry multiplies eight blocks at once, summed in eight
-    registers (measured 1.8x faster than the plate rows as dense row runs and the rest as
-    CSR)."""
     B = ptr.size - 1
+    w = xt.shape[1]
+    x = xt.ravel()
     for p in range(P):
         for j in range(B):
-            xt[U(j), U(p + 1)] = X[U(p * B + j), 0]
+            x[U(j * w + p + 1)] = X[U(p * B + j), 0]
     for r in range(B):
         for m0 in range(0, P, PERIOD_LANES):
             a0 = a1 = a2 = a3 = a4 = a5 = a6 = a7 = 0.0
             for q in range(ptr[r], ptr[r + 1]):
-                v, j, c = val[U(q)], U(col[U(q)]), U(shift[U(q)] + m0)
-                a0 += v * xt[j, c]
-                a1 += v * xt[j, c + U(1)]
-                a2 += v * xt[j, c + U(2)]
-                a3 += v * xt[j, c + U(3)]
-                a4 += v * xt[j, c + U(4)]
-                a5 += v * xt[j, c + U(5)]
-                a6 += v * xt[j, c + U(6)]
-                a7 += v * xt[j, c + U(7)]
+                v, c = val[U(q)], U(col[U(q)] * w + shift[U(q)] + m0)
+                a0 += v * x[c]
+                a1 += v * x[c + U(1)]
+                a2 += v * x[c + U(2)]
+                a3 += v * x[c + U(3)]
+                a4 += v * x[c + U(4)]
+                a5 += v * x[c + U(5)]
+                a6 += v * x[c + U(6)]
+                a7 += v * x[c + U(7)]
             o = U(m0)
             ft[U(r), o], ft[U(r), o + U(1)], ft[U(r), o + U(2)] = a0, a1, a2
             ft[U(r), o + U(3)], ft[U(r), o + U(4)], ft[U(r), o + U(5)] = a3, a4, a5
@@ -209,38 +202,6 @@ def _periodic_one(ptr, col, shift, val, P, xt, ft, X, F):
     for p in range(P):
         for r in range(B):
             F[U(p * B + r), 0] -= ft[U(r), U(p)]
-
-
-@numba.njit(cache=True, fastmath=True)
-def _periodic_batch(ptr, col, shift, val, P, X, F):
-    """Several samples: row by row of each block, four entries per update of the row's
-    samples (as ``rows_csr_sub``), the columns from the stencil; an inner block reads only
-    track DOFs, the first and last are checked entry by entry."""
-    S = X.shape[1]
-    B = ptr.size - 1
-    for r in range(B):
-        a, b = ptr[r], ptr[r + 1]
-        for p in range(P):
-            i = U(p * B + r)
-            q = a
-            if 0 < p < P - 1:
-                while q + 3 < b:
-                    v0, v1, v2, v3 = val[U(q)], val[U(q + 1)], val[U(q + 2)], val[U(q + 3)]
-                    j0 = U((p + shift[U(q)] - 1) * B + col[U(q)])
-                    j1 = U((p + shift[U(q + 1)] - 1) * B + col[U(q + 1)])
-                    j2 = U((p + shift[U(q + 2)] - 1) * B + col[U(q + 2)])
-                    j3 = U((p + shift[U(q + 3)] - 1) * B + col[U(q + 3)])
-                    for s in range(S):
-                        F[i, U(s)] -= ((v0 * X[j0, U(s)] + v1 * X[j1, U(s)])
-                                       + (v2 * X[j2, U(s)] + v3 * X[j3, U(s)]))
-                    q += 4
-            while q < b:
-                blk = p + shift[U(q)] - 1
-                if 0 <= blk < P:
-                    v, j = val[U(q)], U(blk * B + col[U(q)])
-                    for s in range(S):
-                        F[i, U(s)] -= v * X[j, U(s)]
-                q += 1
 
 
 class PeriodicStencil:
@@ -540,6 +501,7 @@ def structured_parts(sysm):
         base = sp.csr_matrix((coo.data[inside], (coo.row[inside], coo.col[inside])), shape=(n, n))
         K = sp.csr_matrix((coo.data[~inside], (coo.row[~inside], coo.col[~inside])),
                           shape=(n, n))
+    k_rows = _nonempty_rows(K) if K.nnz else _empty_rows()
     k_per = PeriodicStencil(K, sysm.track.block)
     c_diag = C.diagonal().copy()
     C = (C - sp.diags(c_diag)).tocsr()
@@ -547,7 +509,7 @@ def structured_parts(sysm):
     c_rows = _nonempty_rows(C) if C.nnz else _empty_rows()
     k_var = PerSampleRows(n, base, parts["K"]) if parts["K"] else None
     c_var = PerSampleRows(n, sp.csr_matrix((n, n)), parts["C"]) if parts["C"] else None
-    return k_per, (c_diag, c_rows), k_var, c_var
+    return k_rows, k_per, (c_diag, c_rows), k_var, c_var
 
 
 @numba.njit(cache=True)
@@ -562,7 +524,7 @@ def _per_sample_sub(p, X, F):
 def track_sub(trk, X, V, F):
     """F -= K(sample) X + C(sample) V on the track rows, in the layout ``trk`` (see
     ``TrackProduct.arrays``)."""
-    (mode, n_t, k_ptr, k_idx, k_val, c_ptr, c_idx, c_val, per, rest, cr, kp, cp, g, b,
+    (mode, n_t, k_ptr, k_idx, k_val, c_ptr, c_idx, c_val, kr, per, rest, cr, kp, cp, g, b,
      scales) = trk
     if mode == 0:
         _csr_sub(k_ptr, k_idx, k_val, X, F, n_t)
@@ -570,8 +532,11 @@ def track_sub(trk, X, V, F):
         entries_sub(g[0], g[1], g[2], g[3], g[4], g[5], scales, X, V, F)
         _blocks_sub(b[0], b[1], b[2], b[3], b[4], b[5], scales, X, V, F)
         return
-    periodic_sub(per, X, F)
-    rows_csr_sub(rest[0], rest[1], rest[2], rest[3], X, F)
+    if X.shape[1] == 1:
+        periodic_sub(per, X, F)
+        rows_csr_sub(rest[0], rest[1], rest[2], rest[3], X, F)
+    else:  # (a batch's vector runs over its samples already: measured no faster periodic)
+        rows_csr_sub(kr[0], kr[1], kr[2], kr[3], X, F)
     diagonal_sub(cr[0], V, F)
     rows_csr_sub(cr[1][0], cr[1][1], cr[1][2], cr[1][3], V, F)
     _per_sample_sub(kp, X, F)
@@ -593,7 +558,7 @@ class TrackProduct:
         self.mode, self.n_t = MODES[layout], sysm.n_t
         none = _empty_rows()
         self.k = self.c = (np.zeros(1, np.int64), np.zeros(0, np.int64), np.zeros(0))
-        self.k_per = None
+        self.kr, self.k_per = none, None
         self.cr = (np.zeros(0), none)
         self.k_var = self.c_var = None
         self.keys = []
@@ -605,7 +570,7 @@ class TrackProduct:
             self.c = (C.indptr.astype(np.int64), C.indices.astype(np.int64), C.data.copy())
             self.keys = list(sysm.varying)
         else:
-            self.k_per, self.cr, self.k_var, self.c_var = structured_parts(sysm)
+            self.kr, self.k_per, self.cr, self.k_var, self.c_var = structured_parts(sysm)
         # the entry lists and blocks index the scales by the position of their key in keys
         self.g, self.b = station_layout(sysm.track.structures, self.keys)
         self._gw = self._scales = self._kp = self._cp = None
@@ -635,7 +600,7 @@ class TrackProduct:
         """The tuple ``track_sub`` reads; without ``diagonal`` the structured layout leaves out
         the damping's diagonal (the stepper applies it in its predictor: ``damping_diagonal``)."""
         cr = self.cr if diagonal else (np.zeros(0), self.cr[1])
-        return (self.mode, self.n_t, *self.k, *self.c, *self._per, cr,
+        return (self.mode, self.n_t, *self.k, *self.c, self.kr, *self._per, cr,
                 self._kp, self._cp, self.g, self.b, self._scales)
 
     def damping_diagonal(self, n: int) -> np.ndarray:

@@ -133,14 +133,15 @@ def _block_periodic(B, P, rng):
     return A.tocsr()
 
 
-@pytest.mark.parametrize("periods", [1, 2, 3, 8, 11])
-@pytest.mark.parametrize("n_samples", [1, 2, 5, 16])
-def test_the_periodic_stencil_and_its_remainder_apply_the_matrix(periods, n_samples):
-    """Against scipy's product; a repeating matrix leaves only its changed end rows (and the
-    entries the ends cut off) to the remainder."""
+@pytest.mark.parametrize("periods", [1, 2, 3, 7, 8, 9, 17])
+def test_the_periodic_stencil_and_its_remainder_apply_the_matrix(periods):
+    """Against scipy's product, for block counts below, at and above the eight the product
+    sums at once; a repeating matrix leaves only its changed end rows (and the entries the
+    ends cut off) to the remainder."""
     from vtcd.coupled.track_product import PeriodicStencil, periodic_sub, rows_csr_sub
 
-    rng = np.random.default_rng(periods * 100 + n_samples)
+    n_samples = 1
+    rng = np.random.default_rng(periods)
     B = 13
     A = _block_periodic(B, periods, rng)
     per = PeriodicStencil(A, B)
