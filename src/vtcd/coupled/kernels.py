@@ -28,10 +28,11 @@ _NO = len(OUT)
 # plain CSR and dense station blocks, kept to time against; VTCD_TRACK_LAYOUT=csr sets it in
 # worker processes too)
 TRACK_LAYOUT = os.environ.get("VTCD_TRACK_LAYOUT", "structured")
-# Batch sizes stepped one sample at a time: the one-sample track product (row windows) beats
-# the batched one there (measured per sample-step of the compiled step on 200 m: 35.8 us alone,
-# 40.6 us at 2 samples, 34.1 us at 3, 27.6 us at 4; a 2-sample run of 200 m stepped in 4.85 and
-# 4.96 s one at a time, 5.03 and 5.77 s batched, alternating, load average 1.8)
+# Batch sizes stepped one sample at a time: the one-sample track product beats the batched
+# one there (measured with its earlier row-window layout, per sample-step of the compiled step
+# on 200 m: 35.8 us alone, 40.6 us at 2 samples, 34.1 us at 3, 27.6 us at 4; a 2-sample run of
+# 200 m stepped in 4.85 and 4.96 s one at a time, 5.03 and 5.77 s batched, alternating, load
+# average 1.8)
 ONE_AT_A_TIME = (2,)
 
 
