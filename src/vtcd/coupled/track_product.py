@@ -244,8 +244,9 @@ class PeriodicStencil:
     def arrays(self):
         """The tuple ``periodic_sub`` reads, with the one-sample product's scratch (the zero
         blocks at either end of xt are never written; lanes past the last block read zeros)."""
-        xt = np.zeros((self.block, self.periods + 2 + PERIOD_LANES))
-        ft = np.zeros((self.block, self.periods + PERIOD_LANES))
+        lanes = -(-self.periods // PERIOD_LANES) * PERIOD_LANES  # whole groups of eight
+        xt = np.zeros((self.block, lanes + 2))
+        ft = np.zeros((self.block, lanes))
         return self.ptr, self.col, self.shift, self.val, self.periods, xt, ft
 
 
