@@ -132,12 +132,18 @@ def score(res, truth: dict, pad_x, field) -> dict:
         idx = np.searchsorted(pad_x, res.arrays["pad_x"] - 1e-9)
         err = res.arrays[var] / field[idx] - 1
         out["pad_rmse"] = float(np.sqrt(np.mean(err**2)))
+        if var + "_std" in res.arrays:   # error over the reported sd: near 1 when honest
+            z = (res.arrays[var] - field[idx]) / res.arrays[var + "_std"]
+            out["pad_z_rms"] = float(np.sqrt(np.mean(z**2)))
+    if v.get("history"):
+        out["far_field_records"] = v["history"][-1].get("far_field_records", 0)
     return out
 
 
 def run_checks(n_cases: int, noise: float, length: float, variables, methods, seed: int,
-               out_dir, progress=None, target: str = "pad.stiffness_z") -> str:
-    """All cases x variables x methods; writes results.json, a table and a figure."""
+               out_dir, progress=None, target: str = "pad.stiffness_z", **map_options) -> str:
+    """All cases x variables x methods; writes results.json, a table and a figure.
+    ``map_options`` go to the map method's settings (vtcd.estimation.padmap.MapSettings)."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     rng = np.random.default_rng(seed)
@@ -162,7 +168,7 @@ def run_checks(n_cases: int, noise: float, length: float, variables, methods, se
             m = m_all.select([c.name for c in m_all.channels if c.variable == var])
             for method in methods:
                 kw = {"n_samples": 8, "segments": 4, "diagnose": False} if method == "paper" \
-                    else {}
+                    else map_options if method == "map" else {}
                 res = estimate(m, None, assignments=_settings(length, seed + case, irr),
                                method=method, target=target, cache_dir=out_dir / "cache", **kw)
                 row = {"case": case, "variable": var, "method": method, "truth": truth,

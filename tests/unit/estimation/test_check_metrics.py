@@ -38,3 +38,27 @@ def test_another_targets_truths_span_the_same_fractions_of_its_nominal_value():
     t = [draw_truth(rng, cam) for _ in range(50)]
     assert all(1.2e8 <= x["mean"] <= 3.6e8 for x in t)
     assert max(x["mean"] for x in t) > 3e8 and min(x["mean"] for x in t) < 1.6e8
+
+
+def test_score_gives_the_maps_errors_in_reported_sd_and_the_far_field_records():
+    """Two CAM values 1 sd above and 2 sd below the line's own: standardised RMS sqrt(5/2);
+    the far-field count is the last iteration's."""
+    from types import SimpleNamespace
+
+    from vtcd.estimation.check import score
+
+    truth = {"distribution": "normal", "mean": 1.5e8, "cv": 0.2, "correlation_length": 0.0}
+    marg = make_marginal("normal", 1.5e8, 0.2)
+    x = np.linspace(0.5e8, 2.5e8, 2001)
+    values = {"mean": 1.5e8, "cv": 0.2, "mean_interval_90": [1.4e8, 1.6e8],
+              "cv_interval_90": [0.1, 0.3], "family": "normal", "n_simulations": 1,
+              "wall_time_s": 0.0, "history": [{"far_field_records": 3},
+                                              {"far_field_records": 7}]}
+    arrays = {"pdf_x": x, "pdf": marg.pdf(x), "pad_x": np.array([0.0, 0.65]),
+              "cam_stiffness_z": np.array([1.1e8, 1.6e8]),
+              "cam_stiffness_z_std": np.array([1e7, 2e7])}
+    res = SimpleNamespace(values=values, arrays=arrays, target="cam.stiffness_z")
+    out = score(res, truth, np.array([0.0, 0.65, 1.3]), np.array([1e8, 2e8, 3e8]))
+    assert out["pad_z_rms"] == pytest.approx(np.sqrt(2.5))
+    assert out["pad_rmse"] == pytest.approx(np.sqrt((0.1**2 + 0.2**2) / 2))
+    assert out["far_field_records"] == 7
