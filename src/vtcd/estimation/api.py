@@ -104,8 +104,8 @@ def _map_method(fw, m, target, noise, cache_dir, progress, **options):
         # the CAM acts through the slab: a wider influence window and an adaptive damping
         # (see vtcd.estimation.padmap); the far-field check keeps its default (on 30 m lines
         # it leaves out 0-1 % of the displacement records and 1-11 % of the force records and
-        # moves mean, CV and map by tenths of a per cent; on a 60 m force map the map is
-        # closer with it and half the simulations: docs/section42/results.md)
+        # moves mean, CV and map by tenths of a per cent; of two 60 m force maps one is
+        # closer with it, in half the simulations: docs/section42/results.md)
         options = {"window": (-9.0, 16.0), "damping_change": 10.0, "max_iter": 8, **options}
     settings = MapSettings(**options)
     prob = MapProblem(fw, target, m, sigma=noise, settings=settings, cache_dir=cache_dir,
