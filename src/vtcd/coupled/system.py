@@ -347,9 +347,10 @@ HERTZ_SERIES_ITERATIONS = 6
 # The roll inside an element, which moves the contact point laterally (hc phi) and so the table
 # row, by false position: at most this many passes after the bracket, stopping when a pass
 # moves the roll by ROLL_TOLERANCE or less. 1e-15 rad moves the contact point by 1e-16 m (hc
-# about 0.14 m), below round-off of the rail's displacement; a tolerance of 0 (to the last bit)
-# gave the same forces but spent about 60 % of the contact's time on passes in the last bits,
-# where false position crawls (benchmarks/simulation_speed.py, one sample)
+# about 0.14 m), below round-off of the rail's displacement. A tolerance of 0 (to the last bit,
+# where false position crawls) gave the same recorded forces and stepped a one-sample 200 m run
+# at 39.1 and 41.4 us per step against 35.5 and 34.2 (alternating; at 8 samples no difference
+# beyond the noise)
 ROLL_ITERATIONS = 40
 ROLL_TOLERANCE = 1e-15  # rad
 ROLL_BRACKET_EXPANSIONS = 8  # doublings of the bracket where the torque grew on the way
