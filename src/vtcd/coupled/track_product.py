@@ -5,12 +5,13 @@
 * ``"csr"``: the fixed matrices as CSR over every row, the stations as entry lists and dense
   per-station blocks (the consistent CA mortar cells, 27 x 27 each): ``_csr_sub``,
   ``entries_sub`` and ``_blocks_sub``.
-* ``"structured"`` (default): the fixed stiffness, for one sample as a block-periodic stencil
+* ``"structured"`` (default): the fixed stiffness as a block-periodic stencil
   (``PeriodicStencil``: the window is identical slab blocks along a uniform rail, so one
-  block's rows, 4,064 entries, stand for all 32,492 of the 8-slab window, and each entry
-  multiplies the same DOF of eight blocks at once) plus CSR rows for the rest (the window's
-  ends: 221 entries), for several samples as CSR rows with four entries per update of the
-  row's sample vector; the fixed damping as its diagonal (applied by the
+  block's rows, 4,064 entries, stand for all 32,492 of the 8-slab window; each entry
+  multiplies the same DOF of every block, eight at once for one sample, every block and
+  sample in one vector loop for a batch of up to PERIODIC_MAX_SAMPLES) plus CSR rows for the
+  rest (the window's ends: 221 entries); larger batches as CSR rows with four entries per
+  update of the row's sample vector. The fixed damping as its diagonal (applied by the
   stepper in its predictor's sweep) plus CSR rows. The per-sample station parts (pads, and a
   random CA mortar stiffness with the fixed stiffness of the plate rows it covers) are
   assembled per sample once per window shift: the cells overlap, so the assembled plate rows
@@ -33,6 +34,12 @@ from vtcd.track.operator import STATION_KEYS
 U = numba.uint64  # unsigned gathers: no negative-index wraparound test (see kernels.U)
 # The one-sample periodic product sums this many slab blocks of a row at once, in registers
 PERIOD_LANES = 8
+# Batches up to this size apply the stencil too; larger ones the fixed stiffness's CSR rows, for
+# which the side-by-side copy outgrows the caches (200 m, us per sample-step of the stepping,
+# two runs each, alternating, CSR rows against the stencil: 8 samples 26.1, 26.1 against 21.6,
+# 23.5; 16: 19.9, 18.6 against 19.0, 18.9; 22: 20.6, 19.6 against 20.4, 19.5; 32: 16.3, 16.5
+# against 20.3, 22.4)
+PERIODIC_MAX_SAMPLES = 16
 MODES = {"csr": 0, "structured": 1}
 CAM_CELLS = "cam.stiffness_z"  # the key whose stations are the dense CA mortar cells
 
@@ -171,11 +178,23 @@ def diagonal_sub(d, X, F):
 @numba.njit(cache=True, fastmath=True)
 def periodic_sub(per, X, F):
     """F[p B + r] -= sum_q val[q] X[(p + shift[q] - 1) B + col[q]] for every block p of the
-    block-periodic stencil ``per`` (``PeriodicStencil.arrays``), one sample, columns outside
-    the blocks read as zero. The blocks are copied side by side (xt[j, p + 1] = X[p B + j], a
-    zero block at either end), so that each stencil entry multiplies eight blocks at once,
-    summed in eight registers."""
+    block-periodic stencil ``per`` (``PeriodicStencil.arrays(S)`` for the S = X.shape[1]
+    samples), columns outside the blocks read as zero."""
     ptr, col, shift, val, P, xt, ft = per
+    S = X.shape[1]
+    if xt.shape[1] < (P + 2) * S or ft.shape[1] < P * S:
+        raise ValueError("the periodic stencil's scratch is for another number of samples")
+    if S == 1:
+        _periodic_one(ptr, col, shift, val, P, xt, ft, X, F)
+    else:
+        _periodic_batch(ptr, col, shift, val, P, xt, ft, X, F)
+
+
+@numba.njit(cache=True, fastmath=True)
+def _periodic_one(ptr, col, shift, val, P, xt, ft, X, F):
+    """One sample: the blocks copied side by side (xt[j, p + 1] = X[p B + j], a zero block at
+    either end), so that each stencil entry multiplies eight blocks at once, summed in eight
+    registers."""
     B = ptr.size - 1
     w = xt.shape[1]
     x = xt.ravel()
@@ -202,6 +221,31 @@ def periodic_sub(per, X, F):
     for p in range(P):
         for r in range(B):
             F[U(p * B + r), 0] -= ft[U(r), U(p)]
+
+
+@numba.njit(cache=True, fastmath=True)
+def _periodic_batch(ptr, col, shift, val, P, xt, ft, X, F):
+    """Several samples: the blocks side by side again (xt[j, (p + 1) S + s] = X[p B + j, s],
+    zero blocks at either end), each stencil entry one vector loop over every block and
+    sample."""
+    S = X.shape[1]
+    B = ptr.size - 1
+    W = P * S
+    for p in range(P):
+        for j in range(B):
+            for s in range(S):
+                xt[U(j), U((p + 1) * S + s)] = X[U(p * B + j), U(s)]
+    for r in range(B):
+        for m in range(W):
+            ft[U(r), U(m)] = 0.0
+        for q in range(ptr[r], ptr[r + 1]):
+            v, j, c = val[U(q)], U(col[U(q)]), U(shift[U(q)] * S)
+            for m in range(W):
+                ft[U(r), U(m)] += v * xt[j, c + U(m)]
+    for p in range(P):
+        for r in range(B):
+            for s in range(S):
+                F[U(p * B + r), U(s)] -= ft[U(r), U(p * S + s)]
 
 
 class PeriodicStencil:
@@ -241,12 +285,16 @@ class PeriodicStencil:
         vals = np.broadcast_to(self.val, rows.shape)
         return sp.csr_matrix((vals[inside], (rows[inside], cols[inside])), shape=(n, n))
 
-    def arrays(self):
-        """The tuple ``periodic_sub`` reads, with the one-sample product's scratch (the zero
-        blocks at either end of xt are never written; lanes past the last block read zeros)."""
-        lanes = -(-self.periods // PERIOD_LANES) * PERIOD_LANES  # whole groups of eight
-        xt = np.zeros((self.block, lanes + 2))
-        ft = np.zeros((self.block, lanes))
+    def arrays(self, S: int = 1):
+        """The tuple ``periodic_sub`` (one sample) or ``periodic_batch_sub`` (S samples)
+        reads, with its scratch (the zero blocks at either end of xt are never written; the
+        one-sample lanes past the last block read zeros)."""
+        if S == 1:
+            lanes = -(-self.periods // PERIOD_LANES) * PERIOD_LANES  # whole groups of eight
+            xt, ft = np.zeros((self.block, lanes + 2)), np.zeros((self.block, lanes))
+        else:
+            W = self.periods * S
+            xt, ft = np.zeros((self.block, W + 2 * S)), np.zeros((self.block, W))
         return self.ptr, self.col, self.shift, self.val, self.periods, xt, ft
 
 
@@ -533,10 +581,10 @@ def track_sub(trk, X, V, F):
         entries_sub(g[0], g[1], g[2], g[3], g[4], g[5], scales, X, V, F)
         _blocks_sub(b[0], b[1], b[2], b[3], b[4], b[5], scales, X, V, F)
         return
-    if X.shape[1] == 1:
+    if X.shape[1] <= PERIODIC_MAX_SAMPLES:
         periodic_sub(per, X, F)
         rows_csr_sub(rest[0], rest[1], rest[2], rest[3], X, F)
-    else:  # (a batch's vector runs over its samples already: measured no faster periodic)
+    else:
         rows_csr_sub(kr[0], kr[1], kr[2], kr[3], X, F)
     diagonal_sub(cr[0], V, F)
     rows_csr_sub(cr[1][0], cr[1][1], cr[1][2], cr[1][3], V, F)
@@ -575,8 +623,7 @@ class TrackProduct:
         # the entry lists and blocks index the scales by the position of their key in keys
         self.g, self.b = station_layout(sysm.track.structures, self.keys)
         self._gw = self._scales = self._kp = self._cp = None
-        self._per = (no_stencil(), _empty_rows()) if self.k_per is None else \
-            (self.k_per.arrays(), self.k_per.remainder)
+        self._per, self._per_samples = (no_stencil(), _empty_rows()), 0
 
     def set_stations(self, gw: dict, S: int):
         """Per-station values of the window (``gw[key]`` (n_stations, S)); the per-sample
@@ -589,6 +636,8 @@ class TrackProduct:
             self._scales[ki] = gw[key]
         self._kp = self._assemble(self.k_var, self._kp, gw, S)
         self._cp = self._assemble(self.c_var, self._cp, gw, S)
+        if self.k_per is not None and S <= PERIODIC_MAX_SAMPLES and self._per_samples != S:
+            self._per, self._per_samples = (self.k_per.arrays(S), self.k_per.remainder), S
         self._gw = gw
 
     @staticmethod

@@ -60,7 +60,7 @@ def _case(operator, layout, varying, n_samples, seed):
 @pytest.mark.parametrize("layout", list(MODES))
 @pytest.mark.parametrize("varying", [PADS, PADS_AND_CAM, list(STATION_KEYS)],
                          ids=["pads", "pads+cam", "all"])
-@pytest.mark.parametrize("n_samples", [1, 3, 12])
+@pytest.mark.parametrize("n_samples", [1, 3, 12, 20])  # 20: past PERIODIC_MAX_SAMPLES
 def test_track_product_equals_the_assembled_matrices(operator, layout, varying, n_samples):
     product, X, V, expected = _case(operator, layout, varying, n_samples,
                                     len(varying) * 100 + n_samples)
@@ -134,20 +134,20 @@ def _block_periodic(B, P, rng):
 
 
 @pytest.mark.parametrize("periods", [1, 2, 3, 7, 8, 9, 17])
-def test_the_periodic_stencil_and_its_remainder_apply_the_matrix(periods):
-    """Against scipy's product, for block counts below, at and above the eight the product
-    sums at once; a repeating matrix leaves only its changed end rows (and the entries the
-    ends cut off) to the remainder."""
+@pytest.mark.parametrize("n_samples", [1, 2, 5])
+def test_the_periodic_stencil_and_its_remainder_apply_the_matrix(periods, n_samples):
+    """Against scipy's product, for block counts below, at and above the eight the one-sample
+    product sums at once; a repeating matrix leaves only its changed end rows (and the entries
+    the ends cut off) to the remainder."""
     from vtcd.coupled.track_product import PeriodicStencil, periodic_sub, rows_csr_sub
 
-    n_samples = 1
-    rng = np.random.default_rng(periods)
+    rng = np.random.default_rng(periods * 10 + n_samples)
     B = 13
     A = _block_periodic(B, periods, rng)
     per = PeriodicStencil(A, B)
     X = rng.normal(size=(periods * B + 4, n_samples))  # rows past the blocks: not track DOFs
     F = np.zeros_like(X)
-    periodic_sub(per.arrays(), X, F)
+    periodic_sub(per.arrays(n_samples), X, F)
     rest = per.remainder
     rows_csr_sub(rest[0], rest[1], rest[2], rest[3], X, F)
     expected = -(A @ X[:periods * B])
@@ -156,6 +156,17 @@ def test_the_periodic_stencil_and_its_remainder_apply_the_matrix(periods):
     assert np.all(F[periods * B:] == 0.0)
     if periods >= 3:  # the middle block repeats: the stencil carries most entries
         assert rest[3].size < A.nnz / 2
+
+
+def test_the_stencil_refuses_scratch_made_for_fewer_samples():
+    import scipy.sparse as sp
+
+    from vtcd.coupled.track_product import PeriodicStencil, periodic_sub
+
+    per = PeriodicStencil(sp.identity(12, format="csr"), 4)
+    X = np.ones((12, 3))
+    with pytest.raises(ValueError, match="another number of samples"):
+        periodic_sub(per.arrays(2), X, np.zeros_like(X))
 
 
 def test_a_matrix_that_is_not_whole_blocks_is_refused():
