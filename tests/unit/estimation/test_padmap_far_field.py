@@ -15,7 +15,7 @@ import numpy as np
 from vtcd.estimation.measured import Channel, Measured
 from vtcd.estimation.padmap import MapProblem, MapSettings, estimate_map
 
-from .test_padmap_toy import ToyForward, kernel
+from .test_padmap_toy import ToyForward, assert_exact_posterior, kernel
 
 SENSITIVE_AT, SENSITIVE_HALF_WIDTH = 16.0, 1.0   # m, wheel position of the bump s
 
@@ -85,18 +85,5 @@ def test_the_far_field_records_are_found_and_left_out():
         if not bump.any():
             assert not left_out.any()
     # the map is the exact linear-Gaussian posterior of the rows it kept
-    act, keep_rows = prob.active, pm.fit_rows
-    J = np.vstack([fw.design(c.wheelset - 1)[:, act] for c in chans])[keep_rows]
-    base = np.concatenate([fw.response(np.full(fw.pad_x.size, fw.k0))[0][:, c.wheelset - 1, 0]
-                           for c in chans])
-    r = (np.concatenate([meas.values[c.name] for c in chans]) - base)[keep_rows]
-    p_inv = np.where(prob.passed, 1 / prob.settings.prior_sd**2, 1 / prob.settings.edge_sd**2)
-    A = J.T @ J / sigma**2 + np.diag(p_inv)
-    post_mean = np.log(fw.k0) + np.linalg.solve(A, J.T @ r / sigma**2)
-    post_cov = np.linalg.inv(A)
-    keep = np.flatnonzero(prob.reported)
-    sd = np.sqrt(np.diag(post_cov))[keep]
-    assert np.max(np.abs(pm.log_k - post_mean[keep]) / sd) < 0.02
-    np.testing.assert_allclose(pm.cov, post_cov[np.ix_(keep, keep)], rtol=1e-2,
-                               atol=1e-3 * post_cov.max())
+    assert_exact_posterior(fw, prob, pm, chans, meas.values, sigma, rows=pm.fit_rows)
     assert 0.7 < _z_rms(pm, truth) < 1.3

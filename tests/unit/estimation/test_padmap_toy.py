@@ -65,26 +65,32 @@ def test_map_equals_the_exact_linear_gaussian_posterior():
     settings = MapSettings(damping=0.0, tol=0.01)   # plain Gauss-Newton, run to convergence
     prob = MapProblem(fw, "pad.stiffness_z", meas, sigma=sigma, settings=settings)
     pm = estimate_map(prob)
-    # the closed form over the same unknowns (active pads) with the same prior
+    assert_exact_posterior(fw, prob, pm, chans, y, sigma)
+    # and the truth lies inside the posterior: standardised errors of unit RMS
+    z = (pm.log_k - np.log(truth[pm.pad_index])) / np.sqrt(np.diag(pm.cov))
+    assert 0.7 < np.sqrt(np.mean(z**2)) < 1.3
+
+
+def assert_exact_posterior(fw, prob, pm, chans, values, sigma, rows=None):
+    """The map equals the closed-form linear-Gaussian posterior over the same unknowns (the
+    active pads) with the same prior, from the record rows ``rows`` (default all): its mean to
+    within 2 % of a posterior sd (the stopping rule leaves a step under 1 %; the stored
+    responses are float32), its covariance to 1 %."""
     act = prob.active
-    J = np.vstack([fw.design(c.wheelset - 1)[:, act] for c in chans])
+    rows = slice(None) if rows is None else rows
+    J = np.vstack([fw.design(c.wheelset - 1)[:, act] for c in chans])[rows]
     base = np.concatenate([fw.response(np.full(fw.pad_x.size, fw.k0))[0][:, c.wheelset - 1, 0]
                            for c in chans])
-    r = np.concatenate([y[c.name] for c in chans]) - base
-    p_inv = np.where(prob.passed, 1 / settings.prior_sd**2, 1 / settings.edge_sd**2)
+    r = (np.concatenate([values[c.name] for c in chans]) - base)[rows]
+    p_inv = np.where(prob.passed, 1 / prob.settings.prior_sd**2, 1 / prob.settings.edge_sd**2)
     A = J.T @ J / sigma**2 + np.diag(p_inv)
     post_mean = np.log(fw.k0) + np.linalg.solve(A, J.T @ r / sigma**2)
     post_cov = np.linalg.inv(A)
     keep = np.flatnonzero(prob.reported)
-    # to within 2 % of a posterior sd (the stopping rule leaves a step under 1 %; the stored
-    # responses are float32)
     sd = np.sqrt(np.diag(post_cov))[keep]
     assert np.max(np.abs(pm.log_k - post_mean[keep]) / sd) < 0.02
     np.testing.assert_allclose(pm.cov, post_cov[np.ix_(keep, keep)], rtol=1e-2,
                                atol=1e-3 * post_cov.max())
-    # and the truth lies inside the posterior: standardised errors of unit RMS
-    z = (pm.log_k - np.log(truth[pm.pad_index])) / np.sqrt(np.diag(pm.cov))
-    assert 0.7 < np.sqrt(np.mean(z**2)) < 1.3
 
 
 def test_colouring_keeps_perturbed_pads_apart():
