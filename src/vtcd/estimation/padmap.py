@@ -183,6 +183,7 @@ class MapProblem:
         self.pad_x_all = forward.pad_x
         self.wheel_x = forward.wheel_x
         self.active, self.colours = self._colouring()
+        self._attribution = {}  # wheelset -> its records' pads per colour (``_attributed``)
         self.n_sims = 0
         self.cache = _Cache(cache_dir, f"{forward.cache_key}|{key}")
         self.show_bar = progress is not None      # the simulations' own bar with its ETA
@@ -239,9 +240,15 @@ class MapProblem:
         return {c.name: np.asarray(got[c.name], dtype=float)[:, self.mask]
                 for c in self.channels}
 
-    def _attributed(self, pos: np.ndarray):
+    def _attributed(self, wheelset: int):
         """Per colour, the pad of that colour whose xi = pos - x_pad lies in the window of
-        each record position ``pos``: (pad index (colours, n), in window (colours, n))."""
+        each recorded position pos of wheelset ``wheelset`` (1-4): (pad index (colours, n), in
+        window (colours, n)). The records, the pads and their colours are fixed for the
+        problem, so each wheelset's attribution is worked out once."""
+        cached = self._attribution.get(wheelset)
+        if cached is not None:
+            return cached
+        pos = self.x_rec[self.mask] + self.wheel_x[wheelset - 1]
         lo, hi = self.settings.window
         px = self.pad_x_all
         pad = np.zeros((self.colours, pos.size), int)
@@ -254,6 +261,7 @@ class MapProblem:
             j = pads[np.clip(k, 0, None)]
             xi = pos - px[j]
             pad[c], ok[c] = j, (k >= 0) & (xi >= lo) & (xi <= hi)
+        self._attribution[wheelset] = (pad, ok)
         return pad, ok
 
     def jacobian(self, sims: dict, log_k_line: np.ndarray):
@@ -268,7 +276,7 @@ class MapProblem:
         rows, cols, vals = [], [], []
         for ci, ch in enumerate(self.channels):
             base = sims[ch.name][0]
-            pad, ok = self._attributed(xr + self.wheel_x[ch.wheelset - 1])
+            pad, ok = self._attributed(ch.wheelset)
             for c in range(self.colours):
                 r = np.flatnonzero(ok[c])
                 d = (sims[ch.name][1 + c][r] - base[r]) / self.settings.delta
@@ -294,7 +302,7 @@ class MapProblem:
         for ch in self.channels:
             d = np.asarray([sims[ch.name][1 + c] - sims[ch.name][0]
                             for c in range(self.colours)])
-            _, ok = self._attributed(xr + self.wheel_x[ch.wheelset - 1])
+            _, ok = self._attributed(ch.wheelset)
             # a colour without active pads changes nothing and is no sample of the far field
             free = ~ok & self._colour_used()[:, None]
             n_in, n_out = ok.sum(0), free.sum(0)
