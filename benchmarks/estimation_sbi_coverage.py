@@ -6,11 +6,12 @@ by the same model, given white noise of a fraction of each channel's standard de
 estimated from the rail displacement and from the wheel-rail force channels. The bank is built
 once and every case reuses it: a case costs one simulation (its measurement).
 
-    python benchmarks/estimation_sbi_coverage.py LENGTH BANK CASES NOISE [OUT.json]
+    python benchmarks/estimation_sbi_coverage.py LENGTH BANK CASES NOISE [OUT.json] [KEY=VALUE ...]
 
 e.g. ``python benchmarks/estimation_sbi_coverage.py 20 512 40 0.05``. Prints the 90 % interval
 coverage of mean, CV and correlation length with its binomial standard error, the mean absolute
-errors and the wall times.
+errors and the wall times. KEY=VALUE pairs are further sbi settings (e.g. ``pilot_fraction=1``
+for the summaries fitted on the whole bank, ``rounds=2``).
 """
 
 from __future__ import annotations
@@ -79,7 +80,8 @@ def flag_summary(rs) -> dict:
     return out
 
 
-def main(length: float, n_bank: int, n_cases: int, noise: float, out=None) -> dict:
+def main(length: float, n_bank: int, n_cases: int, noise: float, out=None,
+         options=None) -> dict:
     fw = build_forward(load_config(None, settings(length)))
     cache = Path(".vtcd-cache") / "estimate"
     bank = Bank(fw, "pad.stiffness_z", default_prior(4e7), cache, progress=print)
@@ -99,7 +101,7 @@ def main(length: float, n_bank: int, n_cases: int, noise: float, out=None) -> di
                                                               np.array([th["cv"]]), names))
         for var, m in per_var.items():
             res = estimate(m, None, assignments=settings(length), method="sbi",
-                           cache_dir=cache, n_simulations=n_bank)
+                           cache_dir=cache, n_simulations=n_bank, **(options or {}))
             v = res.values
             rows.append({"variable": var, "truth": th, "true_mean": t_mean, "true_cv": t_cv,
                          "mean": v["mean"], "cv": v["cv"], "family": v["family"],
@@ -111,6 +113,7 @@ def main(length: float, n_bank: int, n_cases: int, noise: float, out=None) -> di
                          "features_outside_bank": v["features_outside_bank"],
                          "n_new_simulations": v["n_new_simulations"]})
     summary = {"length_m": length, "bank": n_bank, "cases": n_cases, "noise": noise,
+               "options": options or {},
                "bank_wall_s": round(t_bank, 1), "measurements_wall_s": round(t_meas, 1)}
     for var in VARIABLES:
         rs = [r for r in rows if r["variable"] == var]
@@ -139,4 +142,6 @@ if __name__ == "__main__":
     a = sys.argv[1:]
     if len(a) < 4:
         sys.exit(__doc__)
-    main(float(a[0]), int(a[1]), int(a[2]), float(a[3]), a[4] if len(a) > 4 else None)
+    pairs = dict(kv.split("=", 1) for kv in a[5:])
+    main(float(a[0]), int(a[1]), int(a[2]), float(a[3]), a[4] if len(a) > 4 else None,
+         {k: (int(v) if v.isdigit() else float(v)) for k, v in pairs.items()})

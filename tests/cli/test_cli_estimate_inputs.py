@@ -89,3 +89,11 @@ def test_far_field_limit_reaches_the_map(capsys, measured, monkeypatch, value, e
     code, err = run(capsys, "estimate", str(measured), "--quiet", "--far-field-limit", value)
     assert code != 0 and "stopped before simulating" in err
     assert seen["method"] == "map" and seen["far_field_limit"] == expected
+
+
+@pytest.mark.parametrize("args, hint", [(["--rounds", "2"], "--rounds"),
+                                        (["--simulations", "64"], "--simulations"),
+                                        (["--method", "sbi", "--rounds", "0"], "--rounds")])
+def test_sbi_options_belong_to_sbi(capsys, measured, args, hint):
+    code, err = run(capsys, "estimate", str(measured), "--quiet", *args)
+    assert code == 2 and hint in err and "Traceback" not in err

@@ -122,6 +122,24 @@ def test_sbi_on_the_coupled_model_reuses_its_bank(tmp_path):
     assert again["mean"] == v["mean"] and again["cv_interval_90"] == v["cv_interval_90"]
 
 
+def test_a_further_sbi_round_simulates_in_the_posteriors_box(tmp_path):
+    """rounds=2: 40 members drawn in the box of the first posterior (inside the prior), the
+    inference repeated on them and the bank's members in the box; resumed, nothing new."""
+    truth = SBI_LINE + ["random.pad.stiffness_z.cv=0.15", "pad.stiffness_z=3.2e7"]
+    _, field, m = _measure(tmp_path, truth, noise=1e-5, seed=3)
+    kw = dict(assignments=SBI_LINE + ["pad.stiffness_z=4e7"], method="sbi",
+              cache_dir=tmp_path / "cache", n_simulations=48, rounds=2, round_simulations=40)
+    v = estimate(m, None, **kw).values
+    assert v["n_simulations"] == 89 and v["n_new_simulations"] == 89
+    (box,) = v["round_regions"]
+    assert 2e7 <= box["mean"][0] < box["mean"][1] <= 6e7
+    assert box["mean"][0] <= v["mean"] <= box["mean"][1]
+    assert 0.03 <= box["cv"][0] <= v["cv"] <= box["cv"][1] <= 0.3
+    assert v["mean"] == pytest.approx(field.mean(), rel=0.15)
+    again = estimate(m, None, **kw).values
+    assert again["n_new_simulations"] == 0 and again["mean"] == v["mean"]
+
+
 @pytest.mark.slow
 def test_cam_distribution_under_noise_from_a_map_the_slab_smooths(tmp_path):
     """30 m, CAM normal CV 0.1 per pad position, 5 % white noise on the 8 rail-displacement

@@ -104,6 +104,9 @@ def _far_field_limit(ctx, param, value):
               help="paper: the generator's CV (default: the configuration's random table).")
 @click.option("--simulations", "n_simulations", type=click.IntRange(min=40), default=None,
               help="sbi: bank simulations to use (default 256; kept in --cache and reused).")
+@click.option("--rounds", type=click.IntRange(min=1), default=None,
+              help="sbi: inference rounds; each further one simulates 128 members in the box "
+                   "the last posterior occupies and infers again there (default 1).")
 @click.option("--far-field-limit", type=float, default=None, callback=_far_field_limit,
               help="map: leave out the records whose far-field difference (the colour with no "
                    "pad in the window) exceeds this fraction of the attributed ones (default "
@@ -112,7 +115,7 @@ def _far_field_limit(ctx, param, value):
 @click.option("--quiet", is_flag=True, help="No progress messages.")
 def estimate_file(measured, config, channels, method, noise, target, output, overwrite, as_json,
                   plot_dir, cache_dir, n_samples, segments, generator_cv, n_simulations,
-                  far_field_limit, assignments, quiet):
+                  rounds, far_field_limit, assignments, quiet):
     """Estimate from MEASURED (CSV or `vtcd run` netCDF) with the run configuration CONFIG."""
     from vtcd.cli.common import write_dataset
     from vtcd.config import check_output
@@ -126,8 +129,12 @@ def estimate_file(measured, config, channels, method, noise, target, output, ove
     if method == "paper":
         options = {k: v for k, v in (("n_samples", n_samples), ("segments", segments),
                                      ("generator_cv", generator_cv)) if v is not None}
-    elif method == "sbi" and n_simulations is not None:
-        options = {"n_simulations": n_simulations}
+    for name, value in (("n_simulations", n_simulations), ("rounds", rounds)):
+        if value is not None:
+            if method != "sbi":
+                raise click.BadParameter(f"applies to --method sbi, not {method}",
+                                         param_hint="--" + name.replace("n_", ""))
+            options[name] = value
     if far_field_limit is not None:
         if method != "map":
             raise click.BadParameter(f"applies to --method map, not {method}",

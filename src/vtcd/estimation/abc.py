@@ -1,10 +1,17 @@
 """Approximate Bayesian computation on a bank of simulations drawn from the prior.
 
-Two pieces, independent of the simulator:
+Three pieces, independent of the simulator:
 
 * Semi-automatic summaries (Fearnhead and Prangle 2012, J. R. Stat. Soc. B 74, 419-474): a
   ridge regression of the parameters on the simulations' features (and their squares), fitted
   on the bank; its predictions E[theta | features] are the summaries, one per parameter.
+* A pilot rejection step (the pilot run of Fearnhead and Prangle's semi-automatic ABC, which
+  restricts the prior to where the data could have come from before the summaries are
+  fitted): the bank members nearest to the observation in the raw features, each scaled by
+  its bank standard deviation. The summaries' regression is then fitted on these members only,
+  so it need be right only near the observation, not across the whole prior (a global
+  quadratic regression is worst at the prior's corners, where a long, precise record of a
+  truth there lies).
 * Rejection with local-linear regression adjustment (Beaumont, Zhang and Balding 2002,
   Genetics 162, 2025-2035): the bank members nearest to the observed summaries are kept with
   Epanechnikov weights, and each kept parameter is moved along the local regression of theta on
@@ -141,6 +148,19 @@ def outside_bank(f_bank: np.ndarray, f_obs: np.ndarray, names) -> list[str]:
     f_obs = np.asarray(f_obs, float).ravel()
     out = (f_obs < f_bank.min(axis=0)) | (f_obs > f_bank.max(axis=0))
     return [str(n) for n, o in zip(names, out) if o]
+
+
+def pilot_nearest(f_bank: np.ndarray, f_obs: np.ndarray, n: int) -> np.ndarray:
+    """Indices of the n bank members nearest to the observation in the features, each scaled
+    by its standard deviation over the bank (the pilot step; ascending distance)."""
+    f_bank = np.atleast_2d(np.asarray(f_bank, float))
+    f_obs = np.asarray(f_obs, float).ravel()
+    if not 2 <= n <= f_bank.shape[0]:
+        raise VtcdError(f"pilot size {n} must lie in 2..{f_bank.shape[0]} (the bank's size)")
+    sd = f_bank.std(axis=0)
+    sd = np.where(sd > 0, sd, 1.0)
+    dist = np.sqrt(np.sum(((f_bank - f_obs) / sd) ** 2, axis=1))
+    return np.argsort(dist, kind="stable")[:n]
 
 
 @dataclass

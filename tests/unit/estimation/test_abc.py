@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from vtcd.errors import VtcdError
-from vtcd.estimation.abc import (choose_summaries, from_unbounded, outside_bank,
+from vtcd.estimation.abc import (choose_summaries, from_unbounded, outside_bank, pilot_nearest,
                                  rejection_regression, to_unbounded, weighted_quantiles)
 
 M0 = np.array([1.0, -0.5])
@@ -121,3 +121,68 @@ def test_an_observation_beyond_the_bank_is_flagged(bank):
     beyond = inside.copy()
     beyond[2] = x[:, 2].min() - 0.1
     assert outside_bank(x, beyond, names) == ["x2"]
+
+
+# A model whose response bends sharply at one end of the prior: theta ~ U(0, 1), features
+# 1 / (theta + 0.05) and sin(3 theta), each with Gaussian noise; the exact posterior on a grid.
+BEND_SD = np.array([0.3, 0.3])
+
+
+def _bend(t):
+    return np.column_stack([1.0 / (t + 0.05), np.sin(3.0 * t)])
+
+
+def _bend_exact(x_obs):
+    grid = np.linspace(0.0, 1.0, 20001)
+    ll = -0.5 * np.sum(((_bend(grid) - x_obs) / BEND_SD) ** 2, axis=1)
+    c = np.cumsum(np.exp(ll - ll.max()))
+    return [float(np.interp(q, c / c[-1], grid)) for q in (0.05, 0.5, 0.95)]
+
+
+@pytest.fixture(scope="module")
+def bend_bank():
+    rng = np.random.default_rng(5)
+    theta = rng.uniform(0.0, 1.0, 2000)
+    return theta, _bend(theta) + BEND_SD * rng.standard_normal((theta.size, 2))
+
+
+def _bend_posterior(bank, x_obs, pilot):
+    theta, x = bank
+    sel = np.sort(pilot_nearest(x, x_obs, 500)) if pilot else np.arange(theta.size)
+    smap, _, _ = choose_summaries(x[sel], theta[sel, None])
+    post = rejection_regression(theta[sel, None], smap(x[sel]), smap(x_obs[None])[0],
+                                int(0.3 * sel.size))
+    return weighted_quantiles(post.draws[:, 0], post.weights, (0.05, 0.5, 0.95))
+
+
+def test_the_pilot_step_fixes_the_summaries_at_a_bend_of_the_prior(bend_bank):
+    """Near theta = 0 the global regression of theta on the features is wrong and the ABC
+    posterior with it (median 0.05 for an exact 0.02); fitted on the pilot's members nearest
+    to the record, the summaries are right there."""
+    for t0 in (0.02, 0.05):
+        x_obs = _bend(np.array([t0]))[0]
+        lo, med, hi = _bend_exact(x_obs)
+        got = _bend_posterior(bend_bank, x_obs, pilot=True)
+        assert abs(got[1] - med) < 0.5 * (hi - lo), (t0, got, med)
+        if t0 == 0.02:
+            assert abs(_bend_posterior(bend_bank, x_obs, pilot=False)[1] - med) > 4 * (hi - lo)
+
+
+def test_with_the_pilot_step_the_intervals_still_cover(bend_bank):
+    """Truths from the prior: the pilot's 90 % intervals contain the truth in 90 % of 200 cases
+    within three binomial standard errors (0.064)."""
+    rng = np.random.default_rng(8)
+    truths = rng.uniform(0.0, 1.0, 200)
+    hits = 0
+    for t in truths:
+        x_obs = _bend(np.array([t]))[0] + BEND_SD * rng.standard_normal(2)
+        lo, _, hi = _bend_posterior(bend_bank, x_obs, pilot=True)
+        hits += lo <= t <= hi
+    assert abs(hits / truths.size - 0.9) < 3 * np.sqrt(0.09 / truths.size), hits
+
+
+def test_the_pilot_keeps_the_nearest_members_and_checks_its_size():
+    f = np.array([[0.0, 0.0], [3.0, 0.0], [1.0, 1.0], [0.1, 0.2]])
+    assert pilot_nearest(f, np.zeros(2), 2).tolist() == [0, 3]
+    with pytest.raises(VtcdError, match="pilot size"):
+        pilot_nearest(f, np.zeros(2), 5)

@@ -8,7 +8,8 @@ import xarray as xr
 
 from vtcd.errors import VtcdError
 from vtcd.estimation.bank import Bank, Prior, default_prior
-from vtcd.estimation.sbi import actual_moments
+from vtcd.estimation.sbi import (_round_seed, actual_moments, in_region, refined_region,
+                                 region_notes)
 from vtcd.estimation.summaries import NAMES, channel_features, noise_from_differences
 from vtcd.fields import make_marginal
 
@@ -106,3 +107,40 @@ def test_prior_checks_its_ranges():
         Prior(mean=(2e7, 6e7), cv=(0.1, 0.6))
     with pytest.raises(VtcdError, match="mean"):
         Prior(mean=(6e7, 2e7))
+
+
+def test_a_further_round_draws_in_the_posteriors_box_widened_within_the_prior(tmp_path):
+    prior = default_prior(4e7)
+    draws = np.array([[3.9e7, 0.05, 0.2], [4.1e7, 0.07, 0.6]])
+    kept = np.array([[3.8e7, 0.04, 0.0], [4.0e7, 0.06, 1.0]])
+    got = {"draws": draws, "near_theta": kept}
+    box = refined_region(prior, got, widen=0.5)
+    assert box.mean == pytest.approx((3.65e7, 4.25e7))     # 3.8-4.1e7 widened by 0.15e7
+    assert box.cv == pytest.approx((0.03, 0.085))         # the prior's lower edge holds
+    assert box.correlation_length == pytest.approx((0.0, 1.5))
+    assert box.families == prior.families
+    members = {"mean": np.array([3.7e7, 3.6e7, 4.2e7]), "cv": np.array([0.05, 0.05, 0.09]),
+               "correlation_length": np.array([1.0, 1.0, 1.0])}
+    assert in_region(members, box).tolist() == [True, False, False]
+    # the round's members are drawn inside the box, from streams of their own
+    fw = _Forward()
+    rb = Bank(fw, "pad.stiffness_z", box, tmp_path, seed=_round_seed(0, 1), batch=8)
+    rb.ensure(8)
+    new = rb.load(8)
+    assert in_region(new, box).all()
+    first = Bank(fw, "pad.stiffness_z", prior, tmp_path, seed=0).member(0)[1]
+    assert not np.allclose(rb.member(0)[1] / rb.member(0)[1].mean(), first / first.mean(),
+                           rtol=1e-3)
+
+
+def test_a_posterior_cut_by_the_rounds_box_is_noted():
+    prior = default_prior(4e7)
+    box = Prior(mean=(3.5e7, 4.5e7), cv=(0.03, 0.1), correlation_length=(0.0, 2.0))
+    w = np.full(100, 0.01)
+    inside = np.column_stack([np.linspace(3.8e7, 4.2e7, 100), np.linspace(0.04, 0.06, 100),
+                              np.linspace(0.0, 1.0, 100)])
+    assert region_notes(prior, box, inside, w) == []      # the cv and L_c at the prior's edge
+    cut = inside.copy()
+    cut[:, 0] = np.linspace(4.3e7, 4.5e7, 100)
+    (note,) = region_notes(prior, box, cut, w)
+    assert "mean" in note and "--rounds" in note
