@@ -192,7 +192,8 @@ def _summary(res, output):
               help="Comma-separated methods to check (map, paper, sbi).")
 @click.option("--seed", type=int, default=2026, show_default=True)
 @click.option("--target", default="pad.stiffness_z", show_default=True,
-              type=click.Choice(TARGETS), help="Track parameter whose distribution the truths draw and the methods estimate.")
+              type=click.Choice(TARGETS),
+              help="Track parameter whose distribution the truths draw and the methods estimate.")
 @click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path),
               default=Path("results/estimate-check"), show_default=True)
 @click.option("--quiet", is_flag=True)

@@ -281,7 +281,8 @@ def bank_notes(outside: list[str], n_bank: int) -> list[str]:
     shown = ", ".join(outside[:4]) + (f" and {len(outside) - 4} more" if len(outside) > 4 else "")
     return [f"the measured record's features {shown} lie outside all {n_bank} bank "
             "simulations: the sbi estimate extrapolates the bank and its intervals are not "
-            "supported by it; grow the bank (--simulations) or use --method map"]
+            "supported by it; run further rounds where the record is (--rounds 3), grow the "
+            "bank (--simulations) or use --method map"]
 
 
 def region_notes(prior: Prior, region: Prior, draws: np.ndarray,

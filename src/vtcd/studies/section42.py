@@ -130,9 +130,10 @@ def estimate_figure(variable: str, length: float, folder, n_samples: int = 16,
     return summary
 
 
-def sbi_cases(length: float, config=None, n_simulations: int = 256, cache_dir=None) -> dict:
+def sbi_cases(length: float, config=None, n_simulations: int = 256, cache_dir=None,
+              rounds: int = 1) -> dict:
     """The sbi estimate of each Section 4.2 case from each variable (one bank serves all six:
-    the cases differ only in the truth)."""
+    the cases differ only in the truth; each further round simulates 128 members of its own)."""
     out = {}
     for cv in CVS:
         _, field, ds = measure(length, cv, config)
@@ -140,12 +141,14 @@ def sbi_cases(length: float, config=None, n_simulations: int = 256, cache_dir=No
         for variable in ("rail_displacement_z", "wheel_rail_force_z"):
             res = estimate(as_measured(ds, variable), config,
                            assignments=case_settings(length, cv), method="sbi",
-                           n_simulations=n_simulations, cache_dir=cache_dir)
+                           n_simulations=n_simulations, cache_dir=cache_dir, rounds=rounds)
             v = res.values
             out[f"cv {cv:g}, {variable}"] = {
                 **{k: v[k] for k in ("family", "mean", "mean_interval_90", "cv",
                                      "cv_interval_90", "n_simulations", "n_new_simulations",
-                                     "features_outside_bank", "wall_time_s")},
+                                     "features_outside_bank", "round_regions",
+                                     "correlation_length", "correlation_length_interval_90",
+                                     "wall_time_s")},
                 "field_mean": float(field.mean()), "field_cv": float(field.std() / field.mean()),
                 **pdf_metrics(res.arrays["pdf_x"], res.arrays["pdf"], truth)}
     return out
