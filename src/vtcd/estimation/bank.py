@@ -65,8 +65,9 @@ class Bank:
     """The bank of one configuration, target and prior (a folder of chunk files)."""
 
     def __init__(self, forward, key: str, prior: Prior, folder, seed: int = 0,
-                 batch: int = 32, progress=None):
+                 batch: int = 32, progress=None, label: str = "bank"):
         self.fw, self.key, self.prior, self.seed, self.batch = forward, key, prior, seed, batch
+        self.label = label                       # names the simulations in progress messages
         self.progress = progress or (lambda msg: None)
         cfg_text = forward.config.replace(random=()).to_toml()
         ident = json.dumps({"config": cfg_text, "target": key, "prior": asdict(prior),
@@ -131,7 +132,7 @@ class Bank:
             done += stop - have
             self.n_new += stop - have
             rate = (time.perf_counter() - t0) / done
-            self.progress(f"bank: {stop}/{n} simulations, {rate:.2f} s each, "
+            self.progress(f"{self.label}: {stop}/{n} simulations, {rate:.2f} s each, "
                           f"ETA {rate * (n - stop):.0f} s")
             have = stop
 

@@ -156,7 +156,8 @@ def sbi_posterior(problem: SbiProblem):
         region = refined_region(region, got)
         regions.append(region)
         extra = Bank(problem.fw, problem.key, region, problem.bank.folder.parent,
-                     _round_seed(s.seed, r), s.batch, problem.bank.progress)
+                     _round_seed(s.seed, r), s.batch, problem.bank.progress,
+                     label=f"round {r + 1} of {s.rounds}")
         extra.ensure(s.round_simulations)
         n_new += extra.n_new
         new = extra.load(s.round_simulations)
