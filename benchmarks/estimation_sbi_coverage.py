@@ -11,7 +11,8 @@ once and every case reuses it: a case costs one simulation (its measurement).
 e.g. ``python benchmarks/estimation_sbi_coverage.py 20 512 40 0.05``. Prints the 90 % interval
 coverage of mean, CV and correlation length with its binomial standard error, the mean absolute
 errors and the wall times. KEY=VALUE pairs are further sbi settings (e.g. ``pilot_fraction=1``
-for the summaries fitted on the whole bank, ``rounds=2``).
+for the summaries fitted on the whole bank, ``rounds=2``); ``first=K`` starts the truths at the K-th
+draw after the default one (another set of cases).
 """
 
 from __future__ import annotations
@@ -81,7 +82,7 @@ def flag_summary(rs) -> dict:
 
 
 def main(length: float, n_bank: int, n_cases: int, noise: float, out=None,
-         options=None) -> dict:
+         options=None, first: int = 0) -> dict:
     fw = build_forward(load_config(None, settings(length)))
     cache = Path(".vtcd-cache") / "estimate"
     bank = Bank(fw, "pad.stiffness_z", default_prior(4e7), cache, progress=print)
@@ -89,9 +90,9 @@ def main(length: float, n_bank: int, n_cases: int, noise: float, out=None,
     bank.baseline()
     bank.ensure(n_bank)
     t_bank = time.perf_counter() - t0
-    rng = np.random.default_rng(2026)
+    rng = np.random.default_rng([2026, first] if first else 2026)
     t0 = time.perf_counter()
-    thetas, meas = measurements(fw, bank, n_bank + 100_000, n_cases, noise, rng)
+    thetas, meas = measurements(fw, bank, n_bank + 100_000 + first, n_cases, noise, rng)
     t_meas = time.perf_counter() - t0
     names = bank.prior.families
     rows = []
@@ -113,7 +114,7 @@ def main(length: float, n_bank: int, n_cases: int, noise: float, out=None,
                          "features_outside_bank": v["features_outside_bank"],
                          "n_new_simulations": v["n_new_simulations"]})
     summary = {"length_m": length, "bank": n_bank, "cases": n_cases, "noise": noise,
-               "options": options or {},
+               "options": options or {}, "first": first,
                "bank_wall_s": round(t_bank, 1), "measurements_wall_s": round(t_meas, 1)}
     for var in VARIABLES:
         rs = [r for r in rows if r["variable"] == var]
@@ -142,6 +143,8 @@ if __name__ == "__main__":
     a = sys.argv[1:]
     if len(a) < 4:
         sys.exit(__doc__)
-    pairs = dict(kv.split("=", 1) for kv in a[5:])
-    main(float(a[0]), int(a[1]), int(a[2]), float(a[3]), a[4] if len(a) > 4 else None,
-         {k: (int(v) if v.isdigit() else float(v)) for k, v in pairs.items()})
+    pairs = {k: (int(v) if v.isdigit() else float(v))
+             for k, v in (kv.split("=", 1) for kv in a[5:])}
+    start = int(pairs.pop("first", 0))
+    main(float(a[0]), int(a[1]), int(a[2]), float(a[3]), a[4] if len(a) > 4 else None, pairs,
+         start)

@@ -6,10 +6,12 @@
    to the irregularity-only response (:mod:`vtcd.estimation.summaries`), on the records the
    measurement covers, with white noise of the measurement's sigma added to the simulations
    (given, or estimated from the measured record's fourth differences less the model's own).
-3. A pilot step: the bank members nearest to the record in the features; semi-automatic
-   summaries (a ridge regression of theta on the features, fitted on the pilot's members) and
-   ABC rejection among them with local-linear regression adjustment
-   (:mod:`vtcd.estimation.abc`).
+3. Semi-automatic summaries (a ridge regression of theta on the features, fitted on the bank,
+   or with ``pilot_fraction`` < 1 on the members nearest to the record in the features) and ABC
+   rejection with local-linear regression adjustment (:mod:`vtcd.estimation.abc`).
+4. With ``rounds`` > 1, further rounds: members simulated in the box the last posterior and
+   the record's feature-nearest members occupy, and step 3 repeated there
+   (:func:`refined_region`).
 
 The bank draws the eq.-18 parameters from the prior box; inference is on each draw's actual
 mean and CV (they differ from the eq.-18 parameters for the log-normal and the uniform family),
