@@ -26,6 +26,7 @@ from vtcd.fields import field_from_spec, sample_rngs
 
 BANK_VERSION = 1
 FLOOR = 0.05   # smallest pad value of a bank field, as a fraction of its mean
+THETA = ("mean", "cv", "correlation_length")   # a member's eq.-18 parameters, as Prior.bounds
 
 
 @dataclass(frozen=True)
@@ -38,7 +39,7 @@ class Prior:
     families: tuple[str, ...] = ("normal", "lognormal", "uniform")
 
     def __post_init__(self):
-        for name in ("mean", "cv", "correlation_length"):
+        for name in THETA:
             lo, hi = getattr(self, name)
             if not (np.isfinite(lo) and np.isfinite(hi) and 0 <= lo < hi):
                 raise VtcdError(f"prior {name} range ({lo}, {hi}) must satisfy 0 <= lo < hi")
@@ -52,7 +53,7 @@ class Prior:
 
     @property
     def bounds(self):
-        return (self.mean, self.cv, self.correlation_length)
+        return tuple(getattr(self, name) for name in THETA)
 
 
 def default_prior(nominal: float) -> Prior:
@@ -124,7 +125,7 @@ class Bank:
             arrays["run_status"] = np.asarray(ds["run_status"].values)
             arrays["family"] = np.array([self.prior.families.index(t["family"])
                                          for t in thetas])
-            for name in ("mean", "cv", "correlation_length"):
+            for name in THETA:
                 arrays[name] = np.array([t[name] for t in thetas])
             tmp = self.folder / f"part-{have:06d}.tmp.npz"
             np.savez(tmp, **arrays)

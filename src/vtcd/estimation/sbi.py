@@ -32,7 +32,7 @@ import numpy as np
 from vtcd.errors import VtcdError
 from vtcd.estimation.abc import (choose_summaries, from_unbounded, outside_bank, pilot_nearest,
                                  rejection_regression, to_unbounded, weighted_quantiles)
-from vtcd.estimation.bank import Bank, Prior, default_prior
+from vtcd.estimation.bank import THETA, Bank, Prior, default_prior
 from vtcd.estimation.hierarchical import _mean_ratio, cv_eq18_from_cv
 from vtcd.estimation.measured import on_records
 from vtcd.estimation.summaries import NAMES, noise_from_differences, response_features
@@ -170,8 +170,7 @@ def sbi_posterior(problem: SbiProblem):
         got = abc_posterior(problem, members, f_bank, f_obs, region)
     got.update(sigma=sigma, n_new=n_new, n_simulations=s.n_simulations
                + (s.rounds - 1) * s.round_simulations,
-               regions=[{"mean": list(g.mean), "cv": list(g.cv),
-                         "correlation_length": list(g.correlation_length)} for g in regions])
+               regions=[dict(zip(THETA, map(list, g.bounds))) for g in regions])
     return got
 
 
@@ -182,7 +181,7 @@ def abc_posterior(problem: SbiProblem, members: dict, f_bank: np.ndarray, f_obs:
     s, names = problem.s, problem.prior.families
     mean, cv = actual_moments(members["family"], members["mean"], members["cv"], names)
     theta = np.column_stack([mean, cv, members["correlation_length"]])
-    eq18 = np.column_stack([members["mean"], members["cv"], members["correlation_length"]])
+    eq18 = np.column_stack([members[k] for k in THETA])
     theta_u = to_unbounded(theta, BOUNDS(prior))
     onehot = np.eye(len(names))[members["family"]][:, :-1]
     pilot = pilot_members(f_bank, f_obs, s.pilot_fraction)
@@ -223,7 +222,7 @@ def refined_region(prior: Prior, got: dict, widen: float = 0.25) -> Prior:
 def in_region(members: dict, region: Prior) -> np.ndarray:
     """Members whose eq.-18 parameters lie inside the region's box."""
     ok = np.ones(members["mean"].size, bool)
-    for name, (lo, hi) in zip(("mean", "cv", "correlation_length"), region.bounds):
+    for name, (lo, hi) in zip(THETA, region.bounds):
         ok &= (members[name] >= lo) & (members[name] <= hi)
     return ok
 
@@ -293,8 +292,7 @@ def region_notes(prior: Prior, region: Prior, draws: np.ndarray,
     """A warning when a further round's box cuts the posterior: its 90 % interval reaching an
     edge of the box that is not an edge of the prior (the truncation then is not harmless)."""
     out = []
-    names = ("mean", "cv", "correlation_length")
-    for j, (name, (plo, phi), (lo, hi)) in enumerate(zip(names, prior.bounds, region.bounds)):
+    for j, (name, (plo, phi), (lo, hi)) in enumerate(zip(THETA, prior.bounds, region.bounds)):
         q05, q95 = weighted_quantiles(draws[:, j], weights, (0.05, 0.95))
         tol = 0.02 * (hi - lo)
         if (lo > plo and q05 - lo < tol) or (hi < phi and hi - q95 < tol):
