@@ -7,10 +7,10 @@
   ``entries_sub`` and ``_blocks_sub``.
 * ``"structured"`` (default): the fixed stiffness as a block-periodic stencil
   (``PeriodicStencil``: the window is identical slab blocks along a uniform rail, so one
-  block's rows, 4,064 entries, stand for all 32,492 of the 8-slab window; each entry
-  multiplies the same DOF of every block, eight at once for one sample, every block and
-  sample in one vector loop for a batch of up to PERIODIC_MAX_SAMPLES) plus CSR rows for the
-  rest (the window's ends: 221 entries); larger batches as CSR rows with four entries per
+  block's rows, 4,064 entries, stand for all 32,492 of the 8-slab window; the blocks and
+  samples of a row are one run of lanes, each entry one vector multiply-add per eight lanes,
+  ``simd.row_sum_*``) plus CSR rows for the rest (the window's ends: 221 entries), for
+  batches up to PERIODIC_MAX_SAMPLES; larger ones as CSR rows with four entries per
   update of the row's sample vector. The fixed damping as its diagonal (applied by the
   stepper in its predictor's sweep) plus CSR rows. The per-sample station parts (pads, and a
   random CA mortar stiffness with the fixed stiffness of the plate rows it covers) are
@@ -28,18 +28,17 @@ import numba
 import numpy as np
 import scipy.sparse as sp
 
+from vtcd.coupled.simd import CHUNK, LANES, row_sum_8, row_sum_32
 from vtcd.errors import ModelError
 from vtcd.track.operator import STATION_KEYS
 
 U = numba.uint64  # unsigned gathers: no negative-index wraparound test (see kernels.U)
-# The one-sample periodic product sums this many slab blocks of a row at once, in registers
-PERIOD_LANES = 8
-# Batches up to this size apply the stencil too; larger ones the fixed stiffness's CSR rows, for
-# which the side-by-side copy outgrows the caches (200 m, us per sample-step of the stepping,
-# two runs each, alternating, CSR rows against the stencil: 8 samples 26.1, 26.1 against 21.6,
-# 23.5; 16: 19.9, 18.6 against 19.0, 18.9; 22: 20.6, 19.6 against 20.4, 19.5; 32: 16.3, 16.5
-# against 20.3, 22.4)
-PERIODIC_MAX_SAMPLES = 16
+# Batches up to this size apply the stencil; larger ones the fixed stiffness's CSR rows, which
+# read each sample's row vector whole (8-slab window, us per sample of the fixed stiffness's
+# product, stencil against CSR rows, two runs each: 8 samples 3.10, 1.82 against 3.93, 2.53;
+# 12: 2.81, 2.06 against 1.79, 1.85; 16: 1.96, 1.99 against 1.56, 1.56; one sample 6.9
+# against 15.7 for the stencil with scalar lanes it replaced)
+PERIODIC_MAX_SAMPLES = 8
 MODES = {"csr": 0, "structured": 1}
 CAM_CELLS = "cam.stiffness_z"  # the key whose stations are the dense CA mortar cells
 
@@ -175,75 +174,47 @@ def diagonal_sub(d, X, F):
             F[U(i), U(s)] -= di * X[U(i), U(s)]
 
 
-@numba.njit(cache=True, fastmath=True)
+@numba.njit(cache=True)
 def periodic_sub(per, X, F):
     """F[p B + r] -= sum_q val[q] X[(p + shift[q] - 1) B + col[q]] for every block p of the
     block-periodic stencil ``per`` (``PeriodicStencil.arrays(S)`` for the S = X.shape[1]
-    samples), columns outside the blocks read as zero."""
-    ptr, col, shift, val, P, xt, ft = per
+    samples), columns outside the blocks read as zero.
+
+    The blocks are copied side by side, xt[j, (p + 1) S + s] = X[p B + j, s], with a zero block
+    at either end, so that row r of every block and sample is one run of P S lanes: each
+    stencil entry adds val[q] times the lanes of xt's row col[q] from lane shift[q] S on
+    (``simd.row_sum_*``: 32 or 8 lanes a time, summed in registers over the row's entries)."""
+    ptr, xoff, val, P, xt, ft = per
     S = X.shape[1]
-    if xt.shape[1] < (P + 2) * S or ft.shape[1] < P * S:
+    B = ptr.size - 1
+    W = ft.shape[1]  # P S lanes, padded to whole vectors
+    if xt.shape[1] != W + 2 * S or W < P * S or W % LANES:
         raise ValueError("the periodic stencil's scratch is for another number of samples")
-    if S == 1:
-        _periodic_one(ptr, col, shift, val, P, xt, ft, X, F)
+    if S == 1:  # the sample loops below cost more than the copies at one sample
+        for j in range(B):
+            for p in range(P):
+                xt[U(j), U(p + 1)] = X[U(p * B + j), 0]
     else:
-        _periodic_batch(ptr, col, shift, val, P, xt, ft, X, F)
-
-
-@numba.njit(cache=True, fastmath=True)
-def _periodic_one(ptr, col, shift, val, P, xt, ft, X, F):
-    """One sample: the blocks copied side by side (xt[j, p + 1] = X[p B + j], a zero block at
-    either end), so that each stencil entry multiplies eight blocks at once, summed in eight
-    registers."""
-    B = ptr.size - 1
-    w = xt.shape[1]
-    x = xt.ravel()
-    for p in range(P):
         for j in range(B):
-            x[U(j * w + p + 1)] = X[U(p * B + j), 0]
+            for p in range(P):
+                for s in range(S):
+                    xt[U(j), U((p + 1) * S + s)] = X[U(p * B + j), U(s)]
+    x, f = xt.ravel(), ft.ravel()
     for r in range(B):
-        for m0 in range(0, P, PERIOD_LANES):
-            a0 = a1 = a2 = a3 = a4 = a5 = a6 = a7 = 0.0
-            for q in range(ptr[r], ptr[r + 1]):
-                v, c = val[U(q)], U(col[U(q)] * w + shift[U(q)] + m0)
-                a0 += v * x[c]
-                a1 += v * x[c + U(1)]
-                a2 += v * x[c + U(2)]
-                a3 += v * x[c + U(3)]
-                a4 += v * x[c + U(4)]
-                a5 += v * x[c + U(5)]
-                a6 += v * x[c + U(6)]
-                a7 += v * x[c + U(7)]
-            o = U(m0)
-            ft[U(r), o], ft[U(r), o + U(1)], ft[U(r), o + U(2)] = a0, a1, a2
-            ft[U(r), o + U(3)], ft[U(r), o + U(4)], ft[U(r), o + U(5)] = a3, a4, a5
-            ft[U(r), o + U(6)], ft[U(r), o + U(7)] = a6, a7
-    for p in range(P):
+        lo, hi, m = ptr[r], ptr[r + 1], 0
+        while m + CHUNK <= W:
+            row_sum_32(val, xoff, lo, hi, x, m, f, r * W + m)
+            m += CHUNK
+        while m < W:
+            row_sum_8(val, xoff, lo, hi, x, m, f, r * W + m)
+            m += LANES
+    if S == 1:
         for r in range(B):
-            F[U(p * B + r), 0] -= ft[U(r), U(p)]
-
-
-@numba.njit(cache=True, fastmath=True)
-def _periodic_batch(ptr, col, shift, val, P, xt, ft, X, F):
-    """Several samples: the blocks side by side again (xt[j, (p + 1) S + s] = X[p B + j, s],
-    zero blocks at either end), each stencil entry one vector loop over every block and
-    sample."""
-    S = X.shape[1]
-    B = ptr.size - 1
-    W = P * S
-    for p in range(P):
-        for j in range(B):
-            for s in range(S):
-                xt[U(j), U((p + 1) * S + s)] = X[U(p * B + j), U(s)]
+            for p in range(P):
+                F[U(p * B + r), 0] -= ft[U(r), U(p)]
+        return
     for r in range(B):
-        for m in range(W):
-            ft[U(r), U(m)] = 0.0
-        for q in range(ptr[r], ptr[r + 1]):
-            v, j, c = val[U(q)], U(col[U(q)]), U(shift[U(q)] * S)
-            for m in range(W):
-                ft[U(r), U(m)] += v * xt[j, c + U(m)]
-    for p in range(P):
-        for r in range(B):
+        for p in range(P):
             for s in range(S):
                 F[U(p * B + r), U(s)] -= ft[U(r), U(p * S + s)]
 
@@ -286,22 +257,20 @@ class PeriodicStencil:
         return sp.csr_matrix((vals[inside], (rows[inside], cols[inside])), shape=(n, n))
 
     def arrays(self, S: int = 1):
-        """The tuple ``periodic_sub`` (one sample) or ``periodic_batch_sub`` (S samples)
-        reads, with its scratch (the zero blocks at either end of xt are never written; the
-        one-sample lanes past the last block read zeros)."""
-        if S == 1:
-            lanes = -(-self.periods // PERIOD_LANES) * PERIOD_LANES  # whole groups of eight
-            xt, ft = np.zeros((self.block, lanes + 2)), np.zeros((self.block, lanes))
-        else:
-            W = self.periods * S
-            xt, ft = np.zeros((self.block, W + 2 * S)), np.zeros((self.block, W))
-        return self.ptr, self.col, self.shift, self.val, self.periods, xt, ft
+        """The tuple ``periodic_sub`` reads for S samples, with its scratch: xt (B, W + 2 S)
+        and ft (B, W) for W = P S lanes padded to whole vectors. Lanes past P S read xt's
+        columns past the last zero block, which are never written (zero); their sums are
+        left unread."""
+        W = -(-self.periods * S // LANES) * LANES
+        xoff = (self.col * (W + 2 * S) + self.shift * S).astype(np.int64)
+        xt, ft = np.zeros((self.block, W + 2 * S)), np.zeros((self.block, W))
+        return self.ptr, xoff, self.val, self.periods, xt, ft
 
 
 def no_stencil():
     """An empty stencil tuple (no rows) of ``periodic_sub``'s types."""
-    return (np.zeros(1, np.int64), np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0), 0,
-            np.zeros((0, 1)), np.zeros((0, 1)))
+    return (np.zeros(1, np.int64), np.zeros(0, np.int64), np.zeros(0), 0, np.zeros((0, 2)),
+            np.zeros((0, 0)))
 
 
 @numba.njit(cache=True, fastmath=True)

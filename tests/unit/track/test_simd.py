@@ -1,0 +1,46 @@
+"""The vector row sums of the block-periodic track product, against plain sums."""
+
+import numba
+import numpy as np
+import pytest
+
+from vtcd.coupled.simd import CHUNK, LANES, row_sum_8, row_sum_32
+
+
+@numba.njit
+def _sums(val, xoff, lo, hi, x, xbase, f, fo, wide):
+    if wide:
+        row_sum_32(val, xoff, lo, hi, x, xbase, f, fo)
+    else:
+        row_sum_8(val, xoff, lo, hi, x, xbase, f, fo)
+
+
+@pytest.mark.parametrize("wide", [False, True])
+def test_a_row_sum_adds_each_entry_times_its_run_of_lanes(wide):
+    """Entries lo..hi-1 only, lanes from each entry's offset plus the base, written from fo on
+    and nowhere else; no entries: zeros."""
+    rng = np.random.default_rng(3)
+    lanes = CHUNK if wide else LANES
+    val = rng.normal(size=9)
+    xoff = rng.integers(0, 40, size=9).astype(np.int64)
+    x = rng.normal(size=40 + lanes + 5)
+    f = np.full(3 + lanes + 4, 7.0)
+    _sums(val, xoff, 2, 8, x, 5, f, 3, wide)
+    expected = sum(val[q] * x[xoff[q] + 5:xoff[q] + 5 + lanes] for q in range(2, 8))
+    np.testing.assert_allclose(f[3:3 + lanes], expected, rtol=1e-13, atol=1e-13)
+    assert np.all(f[:3] == 7.0) and np.all(f[3 + lanes:] == 7.0)
+    _sums(val, xoff, 4, 4, x, 0, f, 0, wide)
+    assert np.all(f[:lanes] == 0.0)
+
+
+def test_a_row_sum_multiplies_and_adds_in_the_entries_order():
+    """Each lane is the running sum of fused multiply-adds in the order of the entries:
+    1e16 + 1 - 1e16 is 0 in that order (1 is lost), where the other order gives 1."""
+    val = np.array([1.0, 1.0, -1.0])
+    xoff = np.array([0, 8, 0], np.int64)
+    x = np.r_[np.full(8, 1e16), np.ones(8)]
+    f = np.empty(8)
+    _sums(val, xoff, 0, 3, x, 0, f, 0, False)
+    assert np.all(f == 0.0)
+    _sums(val[[0, 2, 1]], xoff[[0, 2, 1]], 0, 3, x, 0, f, 0, False)
+    assert np.all(f == 1.0)
