@@ -130,9 +130,14 @@ def _clamped_compliance(s, h, ei, phi):
 
 
 @numba.njit(cache=True)
-def _hertz_in_series(approach, gh, c):
-    """N^(1/3) for the root N of GH N^(2/3) + c N = approach, as ``system.hertz_in_series``."""
-    t = math.sqrt(approach / gh) if approach > 0.0 else 0.0
+def _hertz_in_series(approach, gh, c, t0):
+    """N^(1/3) for the root N of GH N^(2/3) + c N = approach, as ``system.hertz_in_series``;
+    Newton's method from t0 > 0 (a nearby root: a point's earlier roll pass), or else from the
+    Hertz-only root. The function is convex and increasing in t > 0, so from below the root
+    the first step lands above it, and from above the steps fall onto it."""
+    t = 0.0
+    if approach > 0.0:
+        t = t0 if t0 > 0.0 else math.sqrt(approach / gh)
     for _ in range(HERTZ_SERIES_ITERATIONS):
         if not t > 0.0:
             break
@@ -260,9 +265,10 @@ _NR = 19
 
 @numba.njit(cache=True)
 def _roll_residual(X, s, side, sgn, o, iy, iz, iroll, zr, yr, pr, comp, gt, zi, yi, t_data,
-                   nodes, ka, ey, hc, phi):
+                   nodes, ka, ey, hc, phi, t0):
     """phi - gt N m_n of contact point o for an in-element rail roll phi, with N, N^(1/3), d,
-    the approach dz, cos, sin, yc and the table interval at phi (as system._roll_residual)."""
+    the approach dz, cos, sin, yc and the table interval at phi (as system._roll_residual);
+    t0: the Hertz root's start (``_hertz_in_series``)."""
     d = X[iy, s] - (yr + hc * (pr + phi) + yi)
     roll = X[iroll, s]
     kn, wn = _node_near(nodes, d - t_data[0, T_RQ, 0] * roll, ka)  # the wheel's own position
@@ -271,7 +277,7 @@ def _roll_residual(X, s, side, sgn, o, iy, iz, iroll, zr, yr, pr, comp, gt, zi, 
     dzv = (X[iz, s] + _at(t_data, side, T_VERT, kn, wn) - _at(t_data, side, T_GAP + o, kn, wn)
            + _at(t_data, side, T_ARM + o, kn, wn) * (roll - _at(t_data, side, T_ROLL, kn, wn))
            - zr - ey * (pr + phi) - zi)
-    cb = _hertz_in_series(dzv * ca, _at(t_data, side, T_GH + o, kn, wn), comp * ca * ca)
+    cb = _hertz_in_series(dzv * ca, _at(t_data, side, T_GH + o, kn, wn), comp * ca * ca, t0)
     Nf = cb * cb * cb
     return phi - gt * Nf * (ey * ca + hc * sgn * sa), Nf, cb, d, dzv, ca, sa, yc, kn, wn
 
@@ -290,30 +296,41 @@ def _point(X, V, s, k, side, sgn, iy, iz, iroll, iyaw, ipitch, zr, yr, vzr, vyr,
     a = 0.0
     r_a, Nf, cb, d, dzv, ca, sa, yc, kn, wn = _roll_residual(
         X, s, side, sgn, o, iy, iz, iroll, zr, yr, pr, comp, gt, zi, yi, t_data, nodes, ka,
-        ey, hc, a)
+        ey, hc, a, 0.0)
     phi_in = a
     if gt > 0.0 and r_a != 0.0:
         b = -r_a  # the first fixed-point pass gt N(0) m_n(0)
         r_b, Nf, cb, d, dzv, ca, sa, yc, kn, wn = _roll_residual(
             X, s, side, sgn, o, iy, iz, iroll, zr, yr, pr, comp, gt, zi, yi, t_data, nodes,
-            ka, ey, hc, b)
+            ka, ey, hc, b, cb)
+        phi_in = b
+        if r_b != 0.0 and r_b != r_a:  # the secant through both: on the tread, the root
+            c = b - r_b * (b - a) / (r_b - r_a)
+            r_c, Nf, cb, d, dzv, ca, sa, yc, kn, wn = _roll_residual(
+                X, s, side, sgn, o, iy, iz, iroll, zr, yr, pr, comp, gt, zi, yi, t_data,
+                nodes, ka, ey, hc, c, cb)
+            if (r_b > 0.0) != (r_a > 0.0) and (r_c > 0.0) == (r_b > 0.0):
+                r_a *= 0.5  # an Illinois step inside the bracket [a, b]
+            else:
+                a, r_a = b, r_b
+            b, r_b, phi_in = c, r_c, c
         for _ in range(ROLL_BRACKET_EXPANSIONS):  # the torque grew on the way: look further
-            if r_b == 0.0 or (r_b > 0.0) != (r_a > 0.0):
+            if abs(r_b) <= ROLL_TOLERANCE or (r_b > 0.0) != (r_a > 0.0):
                 break
             a, r_a, b = b, r_b, b + 2.0 * (b - a)
             r_b, Nf, cb, d, dzv, ca, sa, yc, kn, wn = _roll_residual(
                 X, s, side, sgn, o, iy, iz, iroll, zr, yr, pr, comp, gt, zi, yi, t_data,
-                nodes, ka, ey, hc, b)
-        phi_in = b
+                nodes, ka, ey, hc, b, cb)
+            phi_in = b
         for _ in range(ROLL_ITERATIONS):  # Illinois false position on the bracket [a, b]
-            if r_b == 0.0 or (r_b > 0.0) == (r_a > 0.0):
+            if abs(r_b) <= ROLL_TOLERANCE or (r_b > 0.0) == (r_a > 0.0):
                 break
             c = b - r_b * (b - a) / (r_b - r_a)
             if abs(c - b) <= ROLL_TOLERANCE:
                 break
             r_c, Nf, cb, d, dzv, ca, sa, yc, kn, wn = _roll_residual(
                 X, s, side, sgn, o, iy, iz, iroll, zr, yr, pr, comp, gt, zi, yi, t_data,
-                nodes, ka, ey, hc, c)
+                nodes, ka, ey, hc, c, cb)
             if (r_c > 0.0) != (r_b > 0.0):
                 a, r_a = b, r_b
             else:

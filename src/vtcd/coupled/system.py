@@ -202,9 +202,11 @@ class CoupledSystem:
         # deflection g under the normal force's vertical part, and the roll phi = gt N m_n
         # under its moment m_n about the shear centre, which moves the contact point by
         # (hc, ey) phi. phi is the root of r(phi) = phi - gt N(phi) m_n(phi) (r grows with phi
-        # where the contact is stiff: the point moves off the load), bracketed between 0 and
-        # the first fixed-point pass and found by false position (the Illinois variant:
-        # Dowell & Jarratt 1971, BIT 11, 168-174). Plain
+        # where the contact is stiff: the point moves off the load). The secant through 0 and
+        # the first fixed-point pass ends the search where its residual is within
+        # ROLL_TOLERANCE (the tread: 3 residuals a point where the bracket took 5); else the
+        # root is bracketed and found by false position (the Illinois variant: Dowell &
+        # Jarratt 1971, BIT 11, 168-174). Plain
         # fixed-point passes diverge on the flange flank inside an element, where their
         # factor gt k_n (hc sin)^2 is about 6: N alternates between 76 kN and 0 while the root
         # is 17 kN (benchmarks/flange_table_convergence.py --roll-root); on the tread three
@@ -231,8 +233,22 @@ class CoupledSystem:
             r_b, at_b = residual(b)
             state = _choose(active, at_b, state)
             phi_in = np.where(active, b, phi_in)
+            # the secant through 0 and the first pass: on the tread (a contraction with a
+            # small factor) it lands on the root to round-off, |r| <= ROLL_TOLERANCE
+            sec = active & (r_b != 0.0) & (r_b != r_a)
+            if np.any(sec):
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    c = np.where(sec, b - r_b * (b - a) / (r_b - r_a), b)
+                r_c, at_c = residual(c)
+                inside = sec & ((r_b > 0.0) != (r_a > 0.0)) & ((r_c > 0.0) == (r_b > 0.0))
+                r_a = np.where(inside, 0.5 * r_a, np.where(sec, r_b, r_a))  # Illinois inside
+                a = np.where(sec & ~inside, b, a)
+                b, r_b = np.where(sec, c, b), np.where(sec, r_c, r_b)
+                state = _choose(sec, at_c, state)
+                phi_in = np.where(sec, c, phi_in)
+            active &= np.abs(r_b) > ROLL_TOLERANCE
             for _ in range(ROLL_BRACKET_EXPANSIONS):
-                grow = active & (r_b != 0.0) & ((r_b > 0.0) == (r_a > 0.0))
+                grow = active & ((r_b > 0.0) == (r_a > 0.0))
                 if not np.any(grow):
                     break
                 b_new = np.where(grow, b + 2.0 * (b - a), b)
@@ -256,6 +272,7 @@ class CoupledSystem:
                 b, r_b = np.where(going, c, b), np.where(going, r_c, r_b)
                 state = _choose(going, at_c, state)
                 phi_in = np.where(going, c, phi_in)
+                active &= np.abs(r_b) > ROLL_TOLERANCE
         d, row, ca, sa, yc, dz, Nf = state
         dz = dz - g * ca * Nf
         rad = row[TF["RADIUS"] + o]
