@@ -129,12 +129,17 @@ def _clamped_compliance(s, h, ei, phi):
     return q * h**3 * (phi**2 + phi * (1 + q) + 4 * q**2) / (12 * ei * (1 + phi))
 
 
+HERTZ_STEP = 1e-8  # relative Newton step after which the Hertz-series root is at round-off
+
+
 @numba.njit(cache=True)
 def _hertz_in_series(approach, gh, c, t0):
     """N^(1/3) for the root N of GH N^(2/3) + c N = approach, as ``system.hertz_in_series``;
     Newton's method from t0 > 0 (a nearby root: a point's earlier roll pass), or else from the
     Hertz-only root. The function is convex and increasing in t > 0, so from below the root
-    the first step lands above it, and from above the steps fall onto it."""
+    the first step lands above it, and from above the steps fall onto it, each error at most
+    the square of the last over t (f'' / 2 f' <= 1 / t): after a step below HERTZ_STEP t the
+    root is reached to round-off."""
     t = 0.0
     if approach > 0.0:
         t = t0 if t0 > 0.0 else math.sqrt(approach / gh)
@@ -142,8 +147,8 @@ def _hertz_in_series(approach, gh, c, t0):
         if not t > 0.0:
             break
         t_next = t - (gh * t * t + c * t**3 - approach) / (2 * gh * t + 3 * c * t * t)
-        if t_next == t:  # converged: the passes left would repeat it
-            break
+        if abs(t_next - t) <= HERTZ_STEP * t:
+            return t_next
         t = t_next
     return t
 
