@@ -13,8 +13,10 @@ order of the entries,
 
     f[fo + l] = sum_{q = lo}^{hi - 1} val[q] * x[xoff[q] + xbase + l]
 
-for l below 8 or 32 (one rounding per multiply-add). No bounds are checked: the caller sizes
-x and f for every lane it asks for.
+for l below 8 or 32 (one rounding per multiply-add). ``row_sum_lanes_8`` and
+``row_sum_lanes_32`` take a value per entry and lane, val[q vstride + xbase + l] (the
+per-sample rows, whose values differ from block to block and sample to sample), and add their
+sums to f. No bounds are checked: the caller sizes x, val and f for every lane it asks for.
 """
 
 from __future__ import annotations
@@ -44,12 +46,19 @@ def _vector_at(builder, ptr, index, vec):
     return builder.bitcast(builder.gep(ptr, [index]), vec.as_pointer())
 
 
-def _row_sum_codegen(n_vectors):
+def _row_sum_codegen(n_vectors, per_lane):
+    """The IR of a row sum over 8 n_vectors lanes; per_lane: each entry's values are its own
+    per lane (val[q vstride + xbase + l]) and the sums are added to f, else one value per entry
+    (val[q]) broadcast and the sums stored in f."""
     vec = ir.VectorType(_DOUBLE, _WIDTH)
 
     def codegen(context, builder, signature, args):
-        val_t, xoff_t, _, _, x_t, _, f_t, _ = signature.args
-        val, xoff, lo, hi, x, xbase, f, fo = args
+        if per_lane:
+            val_t, _, xoff_t, _, _, x_t, _, f_t, _ = signature.args
+            val, vstride, xoff, lo, hi, x, xbase, f, fo = args
+        else:
+            val_t, xoff_t, _, _, x_t, _, f_t, _ = signature.args
+            val, xoff, lo, hi, x, xbase, f, fo = args
         p_val, p_off, p_x, p_f = (context.make_array(t)(context, builder, a).data
                                   for t, a in ((val_t, val), (xoff_t, xoff), (x_t, x), (f_t, f)))
         fma = _vector_fma(builder, vec)
@@ -70,11 +79,18 @@ def _row_sum_codegen(n_vectors):
             sums.append(s)
         builder.cbranch(builder.icmp_signed("<", q, hi), body, done)
 
-        builder.position_at_end(body)  # one entry: broadcast its value, n_vectors loads + FMAs
-        v = _splat(builder, vec, builder.load(builder.gep(p_val, [q])))
+        builder.position_at_end(body)  # one entry: its value(s), n_vectors loads and FMAs
+        if per_lane:
+            vbase = builder.add(builder.mul(q, vstride), xbase)
+        else:
+            v = _splat(builder, vec, builder.load(builder.gep(p_val, [q])))
         base = builder.add(builder.load(builder.gep(p_off, [q])), xbase)
         for k, s in enumerate(sums):
-            at = _vector_at(builder, p_x, builder.add(base, ir.Constant(_I64, _WIDTH * k)), vec)
+            lane = ir.Constant(_I64, _WIDTH * k)
+            if per_lane:
+                v = builder.load(_vector_at(builder, p_val, builder.add(vbase, lane), vec),
+                                 align=8)
+            at = _vector_at(builder, p_x, builder.add(base, lane), vec)
             s.add_incoming(builder.call(fma, [v, builder.load(at, align=8), s]), body)
         q.add_incoming(builder.add(q, ir.Constant(_I64, 1)), body)
         builder.branch(head)
@@ -82,29 +98,47 @@ def _row_sum_codegen(n_vectors):
         builder.position_at_end(done)
         for k, s in enumerate(sums):
             at = _vector_at(builder, p_f, builder.add(fo, ir.Constant(_I64, _WIDTH * k)), vec)
-            builder.store(s, at, align=8)
+            total = builder.fadd(s, builder.load(at, align=8)) if per_lane else s
+            builder.store(total, at, align=8)
         return context.get_dummy_value()
 
     return codegen
 
 
+def _is_vector_arg(a, dtype):
+    return isinstance(a, types.Array) and a.ndim == 1 and a.layout == "C" and a.dtype == dtype
+
+
+def _checked(val, xoff, x, f):
+    return all(_is_vector_arg(a, types.float64) for a in (val, x, f)) and \
+        _is_vector_arg(xoff, types.int64)
+
+
 def _row_sum(n_vectors):
     def typer(typingctx, val, xoff, lo, hi, x, xbase, f, fo):
-        arrays = (val, xoff, x, f)
-        if not all(isinstance(a, types.Array) and a.ndim == 1 and a.layout == "C"
-                   for a in arrays):
+        if not _checked(val, xoff, x, f):
             return None
-        if val.dtype != types.float64 or x.dtype != types.float64 or \
-                f.dtype != types.float64 or xoff.dtype != types.int64:
-            return None
-        sig = types.void(val, xoff, types.int64, types.int64, x, types.int64, f, types.int64)
-        return sig, _row_sum_codegen(n_vectors)
+        i = types.int64
+        return types.void(val, xoff, i, i, x, i, f, i), _row_sum_codegen(n_vectors, False)
 
     typer.__name__ = typer.__qualname__ = f"row_sum_{_WIDTH * n_vectors}"
     return typer
 
 
+def _row_sum_lanes(n_vectors):
+    def typer(typingctx, val, vstride, xoff, lo, hi, x, xbase, f, fo):
+        if not _checked(val, xoff, x, f):
+            return None
+        i = types.int64
+        return types.void(val, i, xoff, i, i, x, i, f, i), _row_sum_codegen(n_vectors, True)
+
+    typer.__name__ = typer.__qualname__ = f"row_sum_lanes_{_WIDTH * n_vectors}"
+    return typer
+
+
 row_sum_8 = intrinsic(_row_sum(1))
 row_sum_32 = intrinsic(_row_sum(4))
+row_sum_lanes_8 = intrinsic(_row_sum_lanes(1))
+row_sum_lanes_32 = intrinsic(_row_sum_lanes(4))
 CHUNK = 4 * _WIDTH  # lanes of row_sum_32
 LANES = _WIDTH  # lanes of row_sum_8: the lane counts the product pads to

@@ -15,8 +15,11 @@
   stepper in its predictor's sweep) plus CSR rows. The per-sample station parts (pads, and a
   random CA mortar stiffness with the fixed stiffness of the plate rows it covers) are
   assembled per sample once per window shift: the cells overlap, so the assembled plate rows
-  of the 8-slab window hold 24,480 entries where the cells hold 92,160. One sample reads them
-  in full, a batch as symmetric upper triangles.
+  of the 8-slab window hold 24,480 entries where the cells hold 92,160. Their pattern repeats
+  from block to block, so up to PERIODIC_MAX_SAMPLES samples apply them in the stencil's sweep
+  with a value per lane (``LaneStencil``: a random CA mortar then costs 1.08x random pads for
+  one sample, 1.20x for eight, where its own rows cost 1.78x and 1.47x); larger batches read
+  them as symmetric upper triangles.
 
 The layouts agree to round-off (tests/unit/track/test_track_product.py);
 benchmarks/simulation_speed.py times them against each other.
@@ -28,7 +31,8 @@ import numba
 import numpy as np
 import scipy.sparse as sp
 
-from vtcd.coupled.simd import CHUNK, LANES, row_sum_8, row_sum_32
+from vtcd.coupled.simd import (CHUNK, LANES, row_sum_8, row_sum_32, row_sum_lanes_8,
+                               row_sum_lanes_32)
 from vtcd.errors import ModelError
 from vtcd.track.operator import STATION_KEYS
 
@@ -178,13 +182,15 @@ def diagonal_sub(d, X, F):
 def periodic_sub(per, X, F):
     """F[p B + r] -= sum_q val[q] X[(p + shift[q] - 1) B + col[q]] for every block p of the
     block-periodic stencil ``per`` (``PeriodicStencil.arrays(S)`` for the S = X.shape[1]
-    samples), columns outside the blocks read as zero.
+    samples), columns outside the blocks read as zero; with the per-sample rows of a
+    ``LaneStencil`` (lptr, lxoff, lval), their entries too, each with its value per block and
+    sample.
 
     The blocks are copied side by side, xt[j, (p + 1) S + s] = X[p B + j, s], with a zero block
     at either end, so that row r of every block and sample is one run of P S lanes: each
     stencil entry adds val[q] times the lanes of xt's row col[q] from lane shift[q] S on
     (``simd.row_sum_*``: 32 or 8 lanes a time, summed in registers over the row's entries)."""
-    ptr, xoff, val, P, xt, ft = per
+    ptr, xoff, val, P, xt, ft, lptr, lxoff, lval = per
     S = X.shape[1]
     B = ptr.size - 1
     W = ft.shape[1]  # P S lanes, padded to whole vectors
@@ -200,13 +206,18 @@ def periodic_sub(per, X, F):
                 for s in range(S):
                     xt[U(j), U((p + 1) * S + s)] = X[U(p * B + j), U(s)]
     x, f = xt.ravel(), ft.ravel()
+    lanes = lptr.size > 1  # the per-sample rows, their values per lane (LaneStencil)
     for r in range(B):
         lo, hi, m = ptr[r], ptr[r + 1], 0
         while m + CHUNK <= W:
             row_sum_32(val, xoff, lo, hi, x, m, f, r * W + m)
+            if lanes:
+                row_sum_lanes_32(lval, W, lxoff, lptr[r], lptr[r + 1], x, m, f, r * W + m)
             m += CHUNK
         while m < W:
             row_sum_8(val, xoff, lo, hi, x, m, f, r * W + m)
+            if lanes:
+                row_sum_lanes_8(lval, W, lxoff, lptr[r], lptr[r + 1], x, m, f, r * W + m)
             m += LANES
     if S == 1:
         for r in range(B):
@@ -264,13 +275,17 @@ class PeriodicStencil:
         W = -(-self.periods * S // LANES) * LANES
         xoff = (self.col * (W + 2 * S) + self.shift * S).astype(np.int64)
         xt, ft = np.zeros((self.block, W + 2 * S)), np.zeros((self.block, W))
-        return self.ptr, xoff, self.val, self.periods, xt, ft
+        return self.ptr, xoff, self.val, self.periods, xt, ft, *NO_LANES
+
+
+# no per-sample rows in the stencil's sweep: (lptr, lxoff, lval) of ``periodic_sub``
+NO_LANES = (np.zeros(1, np.int64), np.zeros(0, np.int64), np.zeros(0))
 
 
 def no_stencil():
     """An empty stencil tuple (no rows) of ``periodic_sub``'s types."""
     return (np.zeros(1, np.int64), np.zeros(0, np.int64), np.zeros(0), 0, np.zeros((0, 2)),
-            np.zeros((0, 0)))
+            np.zeros((0, 0)), *NO_LANES)
 
 
 @numba.njit(cache=True, fastmath=True)
@@ -479,9 +494,10 @@ class PerSampleRows:
                 for g, _ in parts]
         return nz.astype(np.int64), ptr, idx, base_vals, maps
 
-    def values(self, gw: dict, S: int, out=None):
-        """(rows, ptr, idx, values (nnz, S)) for the window's station values ``gw``."""
-        rows, ptr, idx, base, maps = self.full if S == 1 else self.upper
+    def values(self, gw: dict, S: int, out=None, full: bool = False):
+        """(rows, ptr, idx, values (nnz, S)) for the window's station values ``gw``: in full
+        for one sample or with ``full``, else the upper triangles."""
+        rows, ptr, idx, base, maps = self.full if S == 1 or full else self.upper
         if out is None or out.shape != (base.size, S):
             out = np.empty((base.size, S))
         out[:] = base[:, None]
@@ -498,6 +514,45 @@ def _add_scaled(pos, vals, gid, scales, out):
             q, g, v = U(pos[e]), U(gid[e]), vals[e]
             for s in range(S):
                 out[q, s] += v * scales[g, s]
+
+
+class LaneStencil:
+    """The per-sample rows of a ``PerSampleRows`` (its full layout) applied in the sweep of the
+    block-periodic stencil: their pattern repeats from block to block (identical slabs, pads
+    and CA mortar cells), their values do not, so each pattern entry holds its value per block
+    and sample (lval[q, p S + s], one vector load per eight lanes instead of the broadcast).
+    Entries reaching beyond the neighbouring blocks stay per-sample CSR rows (the remainder)."""
+
+    def __init__(self, full, block: int, periods: int):
+        nz, ptr, idx = full[:3]
+        rows = np.repeat(nz, np.diff(ptr))
+        p, r = np.divmod(rows, block)
+        offset = idx - (p - 1) * block  # [0, 3 block): the blocks p - 1, p, p + 1
+        inside = (offset >= 0) & (offset < 3 * block) & (p < periods)
+        key = r[inside] * (3 * block) + offset[inside]
+        uniq, self.q = np.unique(key, return_inverse=True)  # by row, then column
+        self.ptr = np.searchsorted(uniq // (3 * block), np.arange(block + 1)).astype(np.int64)
+        self.col, self.shift = (uniq % (3 * block)) % block, (uniq % (3 * block)) // block
+        self.block_of, self.lane_entries = p[inside], np.flatnonzero(inside)
+        self.rest = np.flatnonzero(~inside)
+        rest_rows, counts = np.unique(rows[self.rest], return_counts=True)
+        self.rest_rows = (rest_rows.astype(np.int64), np.r_[0, np.cumsum(counts)].astype(np.int64),
+                          idx[self.rest].astype(np.int64))
+        self.periods = periods
+        self._lval = None
+
+    def values(self, out: np.ndarray, S: int):
+        """(lptr, lxoff, lval) for ``periodic_sub`` and the remainder (rows, ptr, idx, values
+        (nnz, S)) from the full layout's values ``out`` (nnz, S); the lane values are
+        overwritten in place (positions a block lacks stay zero)."""
+        W = -(-self.periods * S // LANES) * LANES
+        if self._lval is None or self._lval.shape != (self.ptr[-1], W):
+            self._lval = np.zeros((self.ptr[-1], W))
+        lanes = self.block_of[:, None] * S + np.arange(S)[None]
+        self._lval[self.q[:, None], lanes] = out[self.lane_entries]
+        xoff = (self.col * (W + 2 * S) + self.shift * S).astype(np.int64)
+        rest = np.ascontiguousarray(out[self.rest])
+        return (self.ptr, xoff, self._lval.ravel()), (*self.rest_rows, rest)
 
 
 def structured_parts(sysm):
@@ -550,14 +605,15 @@ def track_sub(trk, X, V, F):
         entries_sub(g[0], g[1], g[2], g[3], g[4], g[5], scales, X, V, F)
         _blocks_sub(b[0], b[1], b[2], b[3], b[4], b[5], scales, X, V, F)
         return
-    if X.shape[1] <= PERIODIC_MAX_SAMPLES:
+    if X.shape[1] <= PERIODIC_MAX_SAMPLES:  # the per-sample stiffness in the stencil's lanes
         periodic_sub(per, X, F)
         rows_csr_sub(rest[0], rest[1], rest[2], rest[3], X, F)
+        per_sample_csr_sub(kp[0], kp[1], kp[2], kp[3], X, F)  # its remainder, in full
     else:
         rows_csr_sub(kr[0], kr[1], kr[2], kr[3], X, F)
+        _per_sample_sub(kp, X, F)
     diagonal_sub(cr[0], V, F)
     rows_csr_sub(cr[1][0], cr[1][1], cr[1][2], cr[1][3], V, F)
-    _per_sample_sub(kp, X, F)
     _per_sample_sub(cp, V, F)
 
 
@@ -589,9 +645,11 @@ class TrackProduct:
             self.keys = list(sysm.varying)
         else:
             self.kr, self.k_per, self.cr, self.k_var, self.c_var = structured_parts(sysm)
+        self.k_lanes = None if self.k_var is None else \
+            LaneStencil(self.k_var.full, sysm.track.block, self.k_per.periods)
         # the entry lists and blocks index the scales by the position of their key in keys
         self.g, self.b = station_layout(sysm.track.structures, self.keys)
-        self._gw = self._scales = self._kp = self._cp = None
+        self._gw = self._scales = self._kp = self._cp = self._full = None
         self._per, self._per_samples = (no_stencil(), _empty_rows()), 0
 
     def set_stations(self, gw: dict, S: int):
@@ -603,10 +661,16 @@ class TrackProduct:
         self._scales = np.zeros((max(len(self.keys), 1), n_stations, S))
         for ki, key in enumerate(self.keys):
             self._scales[ki] = gw[key]
-        self._kp = self._assemble(self.k_var, self._kp, gw, S)
         self._cp = self._assemble(self.c_var, self._cp, gw, S)
-        if self.k_per is not None and S <= PERIODIC_MAX_SAMPLES and self._per_samples != S:
+        stencil = self.k_per is not None and S <= PERIODIC_MAX_SAMPLES
+        if stencil and self._per_samples != S:
             self._per, self._per_samples = (self.k_per.arrays(S), self.k_per.remainder), S
+        if stencil and self.k_lanes is not None:  # the per-sample stiffness in the lanes
+            self._full = self.k_var.values(gw, S, self._full, full=True)[3]
+            lanes, self._kp = self.k_lanes.values(self._full, S)
+            self._per = (self._per[0][:6] + lanes, self._per[1])
+        else:
+            self._kp = self._assemble(self.k_var, self._kp, gw, S)
         self._gw = gw
 
     @staticmethod

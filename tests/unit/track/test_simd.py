@@ -4,7 +4,8 @@ import numba
 import numpy as np
 import pytest
 
-from vtcd.coupled.simd import CHUNK, LANES, row_sum_8, row_sum_32
+from vtcd.coupled.simd import (CHUNK, LANES, row_sum_8, row_sum_32, row_sum_lanes_8,
+                               row_sum_lanes_32)
 
 
 @numba.njit
@@ -44,3 +45,31 @@ def test_a_row_sum_multiplies_and_adds_in_the_entries_order():
     assert np.all(f == 0.0)
     _sums(val[[0, 2, 1]], xoff[[0, 2, 1]], 0, 3, x, 0, f, 0, False)
     assert np.all(f == 1.0)
+
+
+@numba.njit
+def _lane_sums(val, vstride, xoff, lo, hi, x, xbase, f, fo, wide):
+    if wide:
+        row_sum_lanes_32(val, vstride, xoff, lo, hi, x, xbase, f, fo)
+    else:
+        row_sum_lanes_8(val, vstride, xoff, lo, hi, x, xbase, f, fo)
+
+
+@pytest.mark.parametrize("wide", [False, True])
+def test_a_lane_row_sum_adds_each_entrys_own_lane_values_to_f(wide):
+    """val[q vstride + xbase + l] * x[xoff[q] + xbase + l] summed over lo..hi-1 and added to
+    what f holds."""
+    rng = np.random.default_rng(4)
+    lanes = CHUNK if wide else LANES
+    stride = lanes + 6
+    val = rng.normal(size=9 * stride)
+    xoff = rng.integers(0, 30, size=9).astype(np.int64)
+    x = rng.normal(size=30 + lanes + 3)
+    f = rng.normal(size=lanes + 2)
+    before = f.copy()
+    _lane_sums(val, stride, xoff, 1, 7, x, 3, f, 1, wide)
+    expected = before[1:1 + lanes] + sum(
+        val[q * stride + 3:q * stride + 3 + lanes] * x[xoff[q] + 3:xoff[q] + 3 + lanes]
+        for q in range(1, 7))
+    np.testing.assert_allclose(f[1:1 + lanes], expected, rtol=1e-13, atol=1e-13)
+    assert f[0] == before[0] and f[-1] == before[-1]

@@ -176,3 +176,40 @@ def test_a_matrix_that_is_not_whole_blocks_is_refused():
 
     with pytest.raises(ModelError, match="not whole blocks of 4"):
         PeriodicStencil(sp.identity(10, format="csr"), 4)
+
+
+@pytest.mark.parametrize("n_samples", [1, 3, 8])
+def test_per_sample_rows_in_the_stencils_lanes_apply_each_samples_matrix(n_samples):
+    """A pattern that repeats from block to block with values of its own per block and
+    sample, plus entries two blocks away (left to the remainder): the lanes and the remainder
+    together are each sample's matrix times its column (scipy)."""
+    import scipy.sparse as sp
+
+    from vtcd.coupled.track_product import (LaneStencil, PeriodicStencil, per_sample_csr_sub,
+                                            periodic_sub)
+
+    rng = np.random.default_rng(n_samples)
+    B, P = 11, 6
+    pattern = _block_periodic(B, P, rng).tolil()
+    pattern[3, 3 + 2 * B] = pattern[5 * B + 1, 3 * B + 2] = 1.0  # beyond the neighbours
+    pattern = pattern.tocsr()
+    pattern.sort_indices()
+    nz = np.flatnonzero(np.diff(pattern.indptr) > 0)
+    sub = pattern[nz]
+    full = (nz, sub.indptr.astype(np.int64), sub.indices.astype(np.int64))
+    out = rng.normal(size=(sub.nnz, n_samples))
+    lanes = LaneStencil(full, B, P)
+    assert lanes.rest.size == 2
+    X = rng.normal(size=(P * B + 3, n_samples))
+    F = np.zeros_like(X)
+    fixed = PeriodicStencil(sp.csr_matrix((P * B, P * B)), B).arrays(n_samples)
+    lane_arrays, rest = lanes.values(out, n_samples)
+    periodic_sub(fixed[:6] + lane_arrays, X, F)
+    per_sample_csr_sub(*rest, X, F)
+    rows = np.repeat(nz, np.diff(full[1]))
+    for s in range(n_samples):
+        A = sp.csr_matrix((out[:, s], (rows, full[2])), shape=(P * B, P * B))
+        expected = -(A @ X[:P * B, s])
+        np.testing.assert_allclose(F[:P * B, s], expected, rtol=1e-12,
+                                   atol=1e-12 * np.abs(expected).max())
+    assert np.all(F[P * B:] == 0.0)
