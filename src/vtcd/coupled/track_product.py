@@ -37,12 +37,14 @@ from vtcd.errors import ModelError
 from vtcd.track.operator import STATION_KEYS
 
 U = numba.uint64  # unsigned gathers: no negative-index wraparound test (see kernels.U)
-# Batches up to this size apply the stencil; larger ones the fixed stiffness's CSR rows, which
-# read each sample's row vector whole (8-slab window, us per sample of the fixed stiffness's
-# product, stencil against CSR rows, two runs each: 8 samples 3.10, 1.82 against 3.93, 2.53;
-# 12: 2.81, 2.06 against 1.79, 1.85; 16: 1.96, 1.99 against 1.56, 1.56; one sample 6.9
-# against 15.7 for the stencil with scalar lanes it replaced)
-PERIODIC_MAX_SAMPLES = 8
+# Batches up to this size apply the stencil (and the per-sample stiffness in its lanes); larger
+# ones CSR rows, which read each sample's row vector whole. Chosen by TrackProduct per batch
+# (the kernel reads the choice from its arrays). Measured on 100 m, us per sample-step of the
+# whole run, best of two, stencil against CSR rows, random pads / random CA mortar: 8 samples
+# 17.1 / 22.5 against 25.5 / 35.4; 12: 16.3 / 25.9 against 22.6 / 35.0; 16: 17.0 / 21.4
+# against 21.5 / 25.8; 24: 19.0 / 18.6 against 15.6 / 22.5; 32: 15.6 / 22.7 against 16.3 /
+# 21.0 (benchmarks/simulation_speed.py compares the layouts)
+PERIODIC_MAX_SAMPLES = 16
 MODES = {"csr": 0, "structured": 1}
 CAM_CELLS = "cam.stiffness_z"  # the key whose stations are the dense CA mortar cells
 
@@ -605,11 +607,11 @@ def track_sub(trk, X, V, F):
         entries_sub(g[0], g[1], g[2], g[3], g[4], g[5], scales, X, V, F)
         _blocks_sub(b[0], b[1], b[2], b[3], b[4], b[5], scales, X, V, F)
         return
-    if X.shape[1] <= PERIODIC_MAX_SAMPLES:  # the per-sample stiffness in the stencil's lanes
+    if mode == 1:  # the stencil, the per-sample stiffness in its lanes
         periodic_sub(per, X, F)
         rows_csr_sub(rest[0], rest[1], rest[2], rest[3], X, F)
         per_sample_csr_sub(kp[0], kp[1], kp[2], kp[3], X, F)  # its remainder, in full
-    else:
+    else:  # mode 2: CSR rows (a batch larger than PERIODIC_MAX_SAMPLES)
         rows_csr_sub(kr[0], kr[1], kr[2], kr[3], X, F)
         _per_sample_sub(kp, X, F)
     diagonal_sub(cr[0], V, F)
@@ -649,20 +651,26 @@ class TrackProduct:
             LaneStencil(self.k_var.full, sysm.track.block, self.k_per.periods)
         # the entry lists and blocks index the scales by the position of their key in keys
         self.g, self.b = station_layout(sysm.track.structures, self.keys)
-        self._gw = self._scales = self._kp = self._cp = self._full = None
+        self._gw = self._scales = self._kp = self._cp = self._full = self._stencil = None
+        self._rows_mode = self.mode
         self._per, self._per_samples = (no_stencil(), _empty_rows()), 0
 
     def set_stations(self, gw: dict, S: int):
         """Per-station values of the window (``gw[key]`` (n_stations, S)); the per-sample
         matrices are re-assembled when they change (a window shift)."""
-        if self._gw is gw and self._scales is not None and self._scales.shape[2] == S:
+        stencil = self.k_per is not None and S <= PERIODIC_MAX_SAMPLES
+        if self._gw is gw and self._scales is not None and self._scales.shape[2] == S and \
+                self._stencil is stencil:
             return
         n_stations = next(iter(gw.values())).shape[0] if gw else 1
         self._scales = np.zeros((max(len(self.keys), 1), n_stations, S))
         for ki, key in enumerate(self.keys):
             self._scales[ki] = gw[key]
         self._cp = self._assemble(self.c_var, self._cp, gw, S)
-        stencil = self.k_per is not None and S <= PERIODIC_MAX_SAMPLES
+        self._rows_mode = self.mode if self.mode == 0 else (1 if stencil else 2)
+        if self._stencil is not stencil:  # the per-sample stiffness's layout changes
+            self._kp = self._full = None
+        self._stencil = stencil
         if stencil and self._per_samples != S:
             self._per, self._per_samples = (self.k_per.arrays(S), self.k_per.remainder), S
         if stencil and self.k_lanes is not None:  # the per-sample stiffness in the lanes
@@ -683,7 +691,7 @@ class TrackProduct:
         """The tuple ``track_sub`` reads; without ``diagonal`` the structured layout leaves out
         the damping's diagonal (the stepper applies it in its predictor: ``damping_diagonal``)."""
         cr = self.cr if diagonal else (np.zeros(0), self.cr[1])
-        return (self.mode, self.n_t, *self.k, *self.c, self.kr, *self._per, cr,
+        return (self._rows_mode, self.n_t, *self.k, *self.c, self.kr, *self._per, cr,
                 self._kp, self._cp, self.g, self.b, self._scales)
 
     def damping_diagonal(self, n: int) -> np.ndarray:
