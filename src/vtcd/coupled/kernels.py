@@ -20,6 +20,11 @@ from vtcd.coupled.variables import (O_ANGLE, O_ANGLE2, O_D, O_DZ, O_ETA, O_FT, O
                                     O_N2, O_P, O_Q, O_ROLL, O_SPIN, O_XI, O_YR, O_ZR, OUT)
 from vtcd.coupled.track_product import TrackProduct, track_sub
 
+# The contact's small functions (_at, _node_near, _hertz_in_series, _roll_residual) are inlined
+# into their callers by numba (inline="always"): as calls, each passing the 3D table and the
+# state arrays field by field, they took most of the contact's time (the 8 wheels' forces of
+# one sample 7.7 us per step as calls, 5.3 us inlined; an empty second contact point 0.26 us
+# as calls)
 # Gathered indices are cast to unsigned: numba then skips the negative-index wraparound test
 # on every access (measured: CSR products 1.7x faster).
 U = numba.uint64
@@ -69,7 +74,7 @@ def _node(data, d):
     return lo, (d - nodes[lo]) / (nodes[lo + 1] - nodes[lo])
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _node_near(nodes, d, k):
     """As ``_node``, searched from interval k (a nearby d's): the interval bisection finds (the
     one with nodes[k] <= d < nodes[k + 1] is unique), in a step or two."""
@@ -85,7 +90,7 @@ def _node_near(nodes, d, k):
     return k, (d - nodes[k]) / (nodes[k + 1] - nodes[k])
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _at(data, side, r, k, w):
     """Field r of one side's contact table between nodes k and k + 1 at weight w."""
     return data[side, r, k] * (1.0 - w) + data[side, r, k + 1] * w
@@ -132,7 +137,7 @@ def _clamped_compliance(s, h, ei, phi):
 HERTZ_STEP = 1e-8  # relative Newton step after which the Hertz-series root is at round-off
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _hertz_in_series(approach, gh, c, t0):
     """N^(1/3) for the root N of GH N^(2/3) + c N = approach, as ``system.hertz_in_series``;
     Newton's method from t0 > 0 (a nearby root: a point's earlier roll pass), or else from the
@@ -268,7 +273,7 @@ def _wheel_rail(X, V, F, x_car, x_w0, ws_dofs, ws_x, rail_x0, rail_h, rail_dofs,
 _NR = 19
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _roll_residual(X, s, side, sgn, o, iy, iz, iroll, zr, yr, pr, comp, gt, zi, yi, t_data,
                    nodes, ka, ey, hc, phi, t0):
     """phi - gt N m_n of contact point o for an in-element rail roll phi, with N, N^(1/3), d,
