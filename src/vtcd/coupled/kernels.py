@@ -20,11 +20,11 @@ from vtcd.coupled.variables import (O_ANGLE, O_ANGLE2, O_D, O_DZ, O_ETA, O_FT, O
                                     O_N2, O_P, O_Q, O_ROLL, O_SPIN, O_XI, O_YR, O_ZR, OUT)
 from vtcd.coupled.track_product import TrackProduct, track_sub
 
-# The contact's small functions (_at, _node_near, _hertz_in_series, _roll_residual) are inlined
-# into their callers by numba (inline="always"): as calls, each passing the 3D table and the
-# state arrays field by field, they took most of the contact's time (the 8 wheels' forces of
-# one sample 7.7 us per step as calls, 5.3 us inlined; an empty second contact point 0.26 us
-# as calls)
+# The contact's functions (_at, _node_near, _hertz_in_series, _roll_residual, _point) are
+# inlined into their callers by numba (inline="always"): as calls, each passing the 3D table
+# and the state arrays field by field, they took most of the contact's time (the 8 wheels'
+# forces of one sample 7.7 us per step as calls, 5.3 us with all but _point inlined, 4.6 us
+# with _point too; an empty second contact point 0.26 us as calls)
 # Gathered indices are cast to unsigned: numba then skips the negative-index wraparound test
 # on every access (measured: CSR products 1.7x faster).
 U = numba.uint64
@@ -228,9 +228,8 @@ def _wheel_rail(X, V, F, x_car, x_w0, ws_dofs, ws_x, rail_x0, rail_h, rail_dofs,
                 # table is read at the wheel's own position d - RQ roll)
                 ka, wa = _node(t_data, X[iy, s] - (yr + yi) - t_data[0, T_RQ, 0] * X[iroll, s])
                 for k in range(2):
-                    _point(X, V, s, k, side, sgn, iy, iz, iroll, iyaw, ipitch, zr, yr, vzr,
-                           vyr, pr, vpr, comp, gt, zi, yi, dzi, dyi, t_data, ka, wa, speed,
-                           r0, shear, mu, res[k])
+                    _point(X, V, s, k, side, ws_dofs[w], zr, yr, vzr, vyr, pr, vpr, comp, gt,
+                           zi, yi, dzi, dyi, t_data, ka, wa, speed, r0, shear, mu, res[k])
                     if res[k, R_N] == 0.0:  # no contact (an empty second slot, lift-off):
                         continue            # every force below is zero
                     f_y, f_z, ey, hc = res[k, R_FY], res[k, R_FZ], res[k, R_EY], res[k, R_HC]
@@ -292,12 +291,16 @@ def _roll_residual(X, s, side, sgn, o, iy, iz, iroll, zr, yr, pr, comp, gt, zi, 
     return phi - gt * Nf * (ey * ca + hc * sgn * sa), Nf, cb, d, dzv, ca, sa, yc, kn, wn
 
 
-@numba.njit(cache=True)
-def _point(X, V, s, k, side, sgn, iy, iz, iroll, iyaw, ipitch, zr, yr, vzr, vyr, pr, vpr,
-           comp, gt, zi, yi, dzi, dyi, t_data, ka, wa, speed, r0, shear, mu, res):
+@numba.njit(cache=True, inline="always")
+def _point(X, V, s, k, side, dofs, zr, yr, vzr, vyr, pr, vpr, comp, gt, zi, yi, dzi, dyi,
+           t_data, ka, wa, speed, r0, shear, mu, res):
     """Contact point k (0 primary, 1 secondary) of one wheel in sample s, as
-    ``system.CoupledSystem._point``; (ka, wa) the table interval of the arms' d; results into
-    res (R_* entries). Only the fields a pass uses are interpolated."""
+    ``system.CoupledSystem._point``; dofs: the wheelset's (y, z, roll, yaw, pitch); (ka, wa)
+    the table interval of the arms' d; results into res (R_* entries). Only the fields a pass
+    uses are interpolated. Inlined (numba inlines calls of at most 30 arguments: CPython
+    passes more as one tuple)."""
+    iy, iz, iroll, iyaw, ipitch = dofs[0], dofs[1], dofs[2], dofs[3], dofs[4]
+    sgn = -1.0 if side == 0 else 1.0
     o = k * T_NP
     # contact point on the rolled head, the roll phi inside the element under the normal
     # force's moment: the root of phi = gt N(phi) m_n(phi) (see system.CoupledSystem._point)
