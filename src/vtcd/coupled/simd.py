@@ -8,12 +8,12 @@ the lanes are the vector: each entry is one broadcast, one unaligned load and on
 multiply-add per eight lanes, the sums stay in registers over the row's entries, and each row
 chunk is stored once.
 
-``row_sum_8`` and ``row_sum_32`` do one chunk of 8 and 32 lanes. Both compute, exactly in the
-order of the entries,
+``row_sum_8`` and ``row_sum_32`` do one chunk of 8 and 32 lanes. Both compute
 
     f[fo + l] = sum_{q = lo}^{hi - 1} val[q] * x[xoff[q] + xbase + l]
 
-for l below 8 or 32 (one rounding per multiply-add). ``row_sum_lanes_8`` and
+for l below 8 or 32: the even-numbered entries and the odd-numbered ones in two sums of fused
+multiply-adds (two independent chains), added at the end. ``row_sum_lanes_8`` and
 ``row_sum_lanes_32`` take a value per entry and lane, val[q vstride + xbase + l] (the
 per-sample rows, whose values differ from block to block and sample to sample), and add their
 sums to f. No bounds are checked: the caller sizes x, val and f for every lane it asks for.
@@ -63,42 +63,68 @@ def _row_sum_codegen(n_vectors, per_lane):
                                   for t, a in ((val_t, val), (xoff_t, xoff), (x_t, x), (f_t, f)))
         fma = _vector_fma(builder, vec)
         zero = ir.Constant(vec, [0.0] * _WIDTH)
+
+        def entry(q, sums, block):  # one entry: its value(s), n_vectors loads and FMAs
+            if per_lane:
+                row = builder.add(builder.mul(q, vstride), xbase)
+            else:
+                v = _splat(builder, vec, builder.load(builder.gep(p_val, [q])))
+            base = builder.add(builder.load(builder.gep(p_off, [q])), xbase)
+            out = []
+            for k, s in enumerate(sums):
+                lane = ir.Constant(_I64, _WIDTH * k)
+                if per_lane:
+                    v = builder.load(_vector_at(builder, p_val, builder.add(row, lane), vec),
+                                     align=8)
+                at = _vector_at(builder, p_x, builder.add(base, lane), vec)
+                out.append(builder.call(fma, [v, builder.load(at, align=8), s]))
+            return out
+
         start = builder.basic_block
         head = builder.append_basic_block("row_sum.head")
         body = builder.append_basic_block("row_sum.body")
+        last = builder.append_basic_block("row_sum.last")
+        tail = builder.append_basic_block("row_sum.tail")
         done = builder.append_basic_block("row_sum.done")
         builder.branch(head)
 
-        builder.position_at_end(head)  # q and the sums carried around the loop
+        # entries in pairs, into two sets of sums (two independent chains of multiply-adds)
+        builder.position_at_end(head)
         q = builder.phi(_I64)
         q.add_incoming(lo, start)
-        sums = []
+        even, odd = [], []
         for _ in range(n_vectors):
-            s = builder.phi(vec)
-            s.add_incoming(zero, start)
-            sums.append(s)
-        builder.cbranch(builder.icmp_signed("<", q, hi), body, done)
+            for sums in (even, odd):
+                sums.append(builder.phi(vec))
+                sums[-1].add_incoming(zero, start)
+        one = ir.Constant(_I64, 1)
+        builder.cbranch(builder.icmp_signed("<", builder.add(q, one), hi), body, last)
 
-        builder.position_at_end(body)  # one entry: its value(s), n_vectors loads and FMAs
-        if per_lane:
-            vbase = builder.add(builder.mul(q, vstride), xbase)
-        else:
-            v = _splat(builder, vec, builder.load(builder.gep(p_val, [q])))
-        base = builder.add(builder.load(builder.gep(p_off, [q])), xbase)
-        for k, s in enumerate(sums):
-            lane = ir.Constant(_I64, _WIDTH * k)
-            if per_lane:
-                v = builder.load(_vector_at(builder, p_val, builder.add(vbase, lane), vec),
-                                 align=8)
-            at = _vector_at(builder, p_x, builder.add(base, lane), vec)
-            s.add_incoming(builder.call(fma, [v, builder.load(at, align=8), s]), body)
-        q.add_incoming(builder.add(q, ir.Constant(_I64, 1)), body)
+        builder.position_at_end(body)
+        new_even = entry(q, even, body)
+        new_odd = entry(builder.add(q, one), odd, body)
+        for phi, value in zip(even + odd, new_even + new_odd):
+            phi.add_incoming(value, body)
+        q.add_incoming(builder.add(q, ir.Constant(_I64, 2)), body)
         builder.branch(head)
 
+        builder.position_at_end(last)  # an odd count: the last entry
+        builder.cbranch(builder.icmp_signed("<", q, hi), tail, done)
+        builder.position_at_end(tail)
+        new_last = entry(q, even, tail)
+        builder.branch(done)
+
         builder.position_at_end(done)
-        for k, s in enumerate(sums):
+        evens = []
+        for k in range(n_vectors):  # every phi first
+            evens.append(builder.phi(vec))
+            evens[k].add_incoming(even[k], last)
+            evens[k].add_incoming(new_last[k], tail)
+        for k in range(n_vectors):
+            total = builder.fadd(evens[k], odd[k])
             at = _vector_at(builder, p_f, builder.add(fo, ir.Constant(_I64, _WIDTH * k)), vec)
-            total = builder.fadd(s, builder.load(at, align=8)) if per_lane else s
+            if per_lane:
+                total = builder.fadd(total, builder.load(at, align=8))
             builder.store(total, at, align=8)
         return context.get_dummy_value()
 

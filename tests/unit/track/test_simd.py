@@ -34,17 +34,18 @@ def test_a_row_sum_adds_each_entry_times_its_run_of_lanes(wide):
     assert np.all(f[:lanes] == 0.0)
 
 
-def test_a_row_sum_multiplies_and_adds_in_the_entries_order():
-    """Each lane is the running sum of fused multiply-adds in the order of the entries:
-    1e16 + 1 - 1e16 is 0 in that order (1 is lost), where the other order gives 1."""
+def test_a_row_sum_adds_its_even_and_odd_entries_apart():
+    """The even-numbered entries and the odd-numbered ones are two running sums of fused
+    multiply-adds, added at the end: 1e16, 1, -1e16 give (1e16 - 1e16) + 1 = 1, where
+    1e16, -1e16, 1 give (1e16 + 1) - 1e16 = 0 (the 1 is lost in the even sum)."""
     val = np.array([1.0, 1.0, -1.0])
     xoff = np.array([0, 8, 0], np.int64)
     x = np.r_[np.full(8, 1e16), np.ones(8)]
     f = np.empty(8)
     _sums(val, xoff, 0, 3, x, 0, f, 0, False)
-    assert np.all(f == 0.0)
-    _sums(val[[0, 2, 1]], xoff[[0, 2, 1]], 0, 3, x, 0, f, 0, False)
     assert np.all(f == 1.0)
+    _sums(val[[0, 2, 1]], xoff[[0, 2, 1]], 0, 3, x, 0, f, 0, False)
+    assert np.all(f == 0.0)
 
 
 @numba.njit
