@@ -232,6 +232,14 @@ def periodic_sub(per, X, F):
                 F[U(p * B + r), U(s)] -= ft[U(r), U(p * S + s)]
 
 
+def lane_layout(col, shift, periods: int, S: int):
+    """(W, xoff) of ``periodic_sub`` for S samples: W = P S lanes padded to whole vectors, and
+    each stencil entry's offset in the side-by-side copy (W + 2 S lanes a row, a zero block of
+    S lanes at either end): row col, from lane shift S on."""
+    W = -(-periods * S // LANES) * LANES
+    return W, (col * (W + 2 * S) + shift * S).astype(np.int64)
+
+
 class PeriodicStencil:
     """A matrix on P blocks of B DOFs whose rows repeat from block to block (the track window:
     identical slabs, uniform rails), as one block's rows with their column offsets (the
@@ -274,8 +282,7 @@ class PeriodicStencil:
         and ft (B, W) for W = P S lanes padded to whole vectors. Lanes past P S read xt's
         columns past the last zero block, which are never written (zero); their sums are
         left unread."""
-        W = -(-self.periods * S // LANES) * LANES
-        xoff = (self.col * (W + 2 * S) + self.shift * S).astype(np.int64)
+        W, xoff = lane_layout(self.col, self.shift, self.periods, S)
         xt, ft = np.zeros((self.block, W + 2 * S)), np.zeros((self.block, W))
         return self.ptr, xoff, self.val, self.periods, xt, ft, *NO_LANES
 
@@ -547,12 +554,11 @@ class LaneStencil:
         """(lptr, lxoff, lval) for ``periodic_sub`` and the remainder (rows, ptr, idx, values
         (nnz, S)) from the full layout's values ``out`` (nnz, S); the lane values are
         overwritten in place (positions a block lacks stay zero)."""
-        W = -(-self.periods * S // LANES) * LANES
+        W, xoff = lane_layout(self.col, self.shift, self.periods, S)
         if self._lval is None or self._lval.shape != (self.ptr[-1], W):
             self._lval = np.zeros((self.ptr[-1], W))
         lanes = self.block_of[:, None] * S + np.arange(S)[None]
         self._lval[self.q[:, None], lanes] = out[self.lane_entries]
-        xoff = (self.col * (W + 2 * S) + self.shift * S).astype(np.int64)
         rest = np.ascontiguousarray(out[self.rest])
         return (self.ptr, xoff, self._lval.ravel()), (*self.rest_rows, rest)
 
