@@ -658,7 +658,6 @@ class TrackProduct:
         # the entry lists and blocks index the scales by the position of their key in keys
         self.g, self.b = station_layout(sysm.track.structures, self.keys)
         self._gw = self._scales = self._kp = self._cp = self._full = self._stencil = None
-        self._rows_mode = self.mode
         self._per, self._per_samples = (no_stencil(), _empty_rows()), 0
 
     def set_stations(self, gw: dict, S: int):
@@ -673,7 +672,6 @@ class TrackProduct:
         for ki, key in enumerate(self.keys):
             self._scales[ki] = gw[key]
         self._cp = self._assemble(self.c_var, self._cp, gw, S)
-        self._rows_mode = self.mode if self.mode == 0 else (1 if stencil else 2)
         if self._stencil is not stencil:  # the per-sample stiffness's layout changes
             self._kp = self._full = None
         self._stencil = stencil
@@ -697,7 +695,8 @@ class TrackProduct:
         """The tuple ``track_sub`` reads; without ``diagonal`` the structured layout leaves out
         the damping's diagonal (the stepper applies it in its predictor: ``damping_diagonal``)."""
         cr = self.cr if diagonal else (np.zeros(0), self.cr[1])
-        return (self._rows_mode, self.n_t, *self.k, *self.c, self.kr, *self._per, cr,
+        mode = self.mode if self.mode == 0 else (1 if self._stencil else 2)  # see track_sub
+        return (mode, self.n_t, *self.k, *self.c, self.kr, *self._per, cr,
                 self._kp, self._cp, self.g, self.b, self._scales)
 
     def damping_diagonal(self, n: int) -> np.ndarray:
