@@ -6,7 +6,9 @@ largest wheelset and rail lateral displacements and rail roll.
 
 --tables: uniform tables of several steps and the refined table (uniform 0.25 mm, bisected
 around the contact jumps down to ``refine_to``), at --dt.
---dt-study: the default table at dt = 5e-5 ... 6.25e-6 s, each against the finest.
+--dt-study: the default table at dt = 5e-5 ... 6.25e-6 s, each against the finest, the peaks
+read at every step of each run and at the instants of the coarsest (the flange transient is
+shorter than 5e-5 s: read every 5e-5 s, the same dynamics peak 2.5 % lower).
 --roll-root: the rail's roll inside an element under a flange contact, phi = gt N(phi) m_n:
 the plain fixed-point passes against the root the contact uses.
 
@@ -49,18 +51,24 @@ def table_study(vehicle, params, steps, refine, dt):
 
 
 def dt_study(vehicle, params, dts):
+    """Each step's peaks read at its every step, and at the coarsest step's instants: the
+    second is the time-step error of the dynamics, the first adds what a coarser sampling of
+    the short flange transient misses."""
     tables = build_tables()
-    print("default table; peaks on the leading wheelset")
-    print(f"dt (s)       {HEAD}")
-    runs = [flange_step_run(vehicle, params, tables, dt=dt) for dt in dts]
-    for r in runs:
-        print(f"{r.dt:9.3g}    {row(r)}")
-    ref = runs[-1]
-    print(f"against dt = {ref.dt:g} s (max over both wheels of |peak / peak_ref - 1|):")
-    for r in runs[:-1]:
-        dp = np.max(np.abs(r.P / ref.P - 1)) * 100
-        dy = np.max(np.abs(r.Y / ref.Y - 1)) * 100
-        print(f"{r.dt:9.3g}    P {dp:5.1f} %   Y {dy:5.1f} %")
+    for label, sample_dt in (("read at every step of each run", None),
+                             (f"read every {dts[0]:g} s in each run", dts[0])):
+        print(f"default table; peaks on the leading wheelset, {label}")
+        print(f"dt (s)       {HEAD}")
+        runs = [flange_step_run(vehicle, params, tables, dt=dt, sample_dt=sample_dt)
+                for dt in dts]
+        for r in runs:
+            print(f"{r.dt:9.3g}    {row(r)}")
+        ref = runs[-1]
+        print(f"against dt = {ref.dt:g} s (max over both wheels of |peak / peak_ref - 1|):")
+        for r in runs[:-1]:
+            dp = np.max(np.abs(r.P / ref.P - 1)) * 100
+            dy = np.max(np.abs(r.Y / ref.Y - 1)) * 100
+            print(f"{r.dt:9.3g}    P {dp:5.2f} %   Y {dy:5.2f} %")
 
 
 def roll_root(vehicle, params, d=6.4e-3, approach=3e-4, s=0.25, passes=6):

@@ -341,12 +341,16 @@ def rail_roll(vehicle, params) -> list[Check]:
 
 
 def flange_contact(sim, tables) -> list[Check]:
-    from vtcd.coupled.flange_check import flank_angle_error, nadal_rows
+    from vtcd.coupled.flange_check import flange_step_run, flank_angle_error, nadal_rows
 
     rows = nadal_rows(sim)
     dev = max(abs(r.y_over_q / r.nadal - 1) for r in rows)
     climb = next(r for r in rows if r.case.startswith("up"))
     err, exact = flank_angle_error(tables)
+    vehicle, params = sim.vehicle, load_set("seed-paper-slab-track")
+    coarse, fine = (flange_step_run(vehicle, params, tables, dt=dt, sample_dt=5e-5)
+                    for dt in (5e-5, 6.25e-6))
+    dev = max(np.abs(coarse.P / fine.P - 1).max(), np.abs(coarse.Y / fine.Y - 1).max())
     return [
         Check("Flange contact at full creep saturation", "Y/Q of a wheel on its flange (contact "
               f"angle {climb.angle:.3f} rad) rolling at +-50 mrad yaw, kernel and NumPy "
@@ -358,6 +362,12 @@ def flange_contact(sim, tables) -> list[Check]:
               f"({exact.min():.3f}-{exact.max():.3f} rad); the 0.25 mm uniform table is off by "
               "more than 0.3 rad there", f"{err:.1e}", "0.01", err < 0.01,
               "pytest tests/integration/test_flange_contact.py"),
+        Check("Flange impact against the time step", "peak P and Y of the leading wheelset "
+              "thrown onto its flange by a 10 mm alignment step at 300 km/h, default dt "
+              "5e-5 s (sub-stepped on the flange) against 6.25e-6 s, both read every 5e-5 s "
+              f"(max rel. dev.; P {fine.P.max():.1f} kN)", "the finest step", f"{dev:.1e}",
+              "5e-3", dev < 5e-3, "pytest -m slow tests/integration/test_flange_contact.py; "
+              "python benchmarks/flange_table_convergence.py --dt-study"),
     ]
 
 

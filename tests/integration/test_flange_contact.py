@@ -10,7 +10,7 @@ from vtcd.contact.wheelrail import ANGLE_TOL, NO_POINT, build_tables
 from vtcd.contact.wheelrail import F as TF
 from vtcd.coupled.simulation import RunSettings, Simulation
 from vtcd.coupled.variables import O
-from vtcd.errors import VtcdError
+from vtcd.errors import ModelError, VtcdError
 
 
 def _geometry_angle(d):
@@ -187,19 +187,22 @@ def test_kernel_matches_reference_with_one_rail_shifted_under_a_flanging_wheelse
 def test_flange_impact_peaks_converge_at_the_default_step(vehicle, tables, track_params):
     """The flange benchmark (benchmarks/flange_table_convergence.py --dt-study: a 10 mm
     alignment step at 300 km/h throws the leading wheelset onto throat and flange) at the
-    default dt = 5e-5 s against dt = 1.25e-5 s (0.6 % and 0.5 % from 6.25e-6 s): the peak
-    wheel loads and lateral forces of both wheels agree within 4 % (measured 2.1 % and 2.3 %;
-    before the in-element roll's root and the sub-steps: 7 % and 15 %), the largest contact
-    angle (the flange flank) and displacements within 1 %."""
+    default dt = 5e-5 s against dt = 1.25e-5 s, both read every 5e-5 s: the peak wheel loads
+    and lateral forces of both wheels agree within 0.5 % (measured 0.1 % and 0.2 %; 0.16 %
+    against 6.25e-6 s), the largest contact angle (the flange flank) and displacements within
+    1 %. Read at its every step, the finer run peaks 1.9 % higher: the transient is shorter
+    than 5e-5 s."""
     from vtcd.coupled.flange_check import flange_step_run
 
     coarse = flange_step_run(vehicle, track_params, tables, dt=5e-5)
-    fine = flange_step_run(vehicle, track_params, tables, dt=1.25e-5)
+    fine = flange_step_run(vehicle, track_params, tables, dt=1.25e-5, sample_dt=5e-5)
+    every_step = flange_step_run(vehicle, track_params, tables, dt=1.25e-5)
     assert fine.angle > 1.2 and fine.P.max() > 200.0 and fine.Y.max() > 100.0
-    np.testing.assert_allclose(coarse.P, fine.P, rtol=0.04)
-    np.testing.assert_allclose(coarse.Y, fine.Y, rtol=0.04)
+    np.testing.assert_allclose(coarse.P, fine.P, rtol=0.005)
+    np.testing.assert_allclose(coarse.Y, fine.Y, rtol=0.005)
     for name in ("angle", "wheel_y", "rail_y", "rail_roll"):
         assert getattr(coarse, name) == pytest.approx(getattr(fine, name), rel=0.01), name
+    assert every_step.P.max() > 1.01 * fine.P.max()
 
 
 @pytest.mark.slow
@@ -251,3 +254,10 @@ def test_rail_roll_rate_enters_the_lateral_creepage_through_the_lever_arms(model
     assert o[O["ETA"]] == pytest.approx(expected, rel=1e-6, abs=1e-12)
     left = sysm.contact_forces(X, V, x_car, 0.0)[1][0, 0, :, 0]
     assert left[O["ETA"]] == pytest.approx(0.0, abs=1e-12)  # the left rail does not roll
+
+
+def test_flange_peaks_read_at_instants_that_are_steps():
+    from vtcd.coupled.flange_check import flange_step_run
+
+    with pytest.raises(ModelError, match="not a multiple of dt"):
+        flange_step_run(None, None, None, dt=1.25e-5, sample_dt=3e-5)

@@ -19,6 +19,7 @@ from vtcd.contact.builtin_profiles import builtin_profile
 from vtcd.contact.geometry import WheelsetGeometry, contact_table
 from vtcd.contact.wheelrail import F as TF
 from vtcd.coupled.variables import O
+from vtcd.errors import ModelError
 
 FLANGE_D = 6.5e-3  # m, right wheel on its flange
 YAWS = {"up the flank (flange climb)": 0.05, "down the flank": -0.05}
@@ -120,15 +121,23 @@ class FlangeRun:
 
 
 def flange_step_run(vehicle, params, tables, dt=5e-5, length=12.0, run_in=1.0,
-                    speed=300 / 3.6) -> FlangeRun:
+                    speed=300 / 3.6, sample_dt: float | None = None) -> FlangeRun:
     """The alignment step at ``speed``: peaks on the leading wheelset, from every step's
-    contact outputs (record_every = 1)."""
+    contact outputs, or with ``sample_dt`` (a multiple of dt) from those at its multiples only,
+    so that runs at several steps are compared at the same instants: on the flange the load
+    jumps (measured at dt = 6.25e-6 s: 180 to 245 kN within one step) and falls by 20 kN in
+    the next 50 us, so a peak read every 5e-5 s misses 2.5 % of the one read every 6.25e-6 s
+    (benchmarks/flange_table_convergence.py --dt-study)."""
     import time
 
     from vtcd.coupled.simulation import RunSettings, Simulation
 
+    every = 1 if sample_dt is None else int(round(sample_dt / dt))
+    if every < 1 or abs(every * dt - (sample_dt or dt)) > 1e-9 * dt:
+        raise ModelError(f"sample_dt = {sample_dt!r} s is not a multiple of dt = {dt:g} s")
     t0 = time.perf_counter()
-    settings = RunSettings(speed=speed, length=length, run_in=run_in, dt=dt, record_every=1)
+    settings = RunSettings(speed=speed, length=length, run_in=run_in, dt=dt,
+                           record_every=every)
     probe = Simulation(vehicle, params, tables, None, settings)
     sim = Simulation(vehicle, params, tables, alignment_step(probe), settings)
     angles = _record_contact_angles(sim)

@@ -393,8 +393,9 @@ def _point(X, V, s, k, side, dofs, zr, yr, vzr, vyr, pr, vpr, comp, gt, zi, yi, 
 # is stepped at SUBSTEP_DT or less. The tread-to-throat transfer of load can be abrupt (a
 # second point that the table gives at a gap below the head's roll-induced shift, about 0.2 mm
 # at 15 mrad, closes within one step: P rose by 140 kN in < 6 us in the flange-step benchmark),
-# and the response to it converges only at dt <= 1.25e-5 s (benchmarks/flange_table_convergence.py
-# --dt-study). A tread contact stays below SUBSTEP_ANGLE (S1002 on a 1:40 CHN60: < 0.16 rad),
+# and sub-stepped there the flange-step peaks at dt = 5e-5 s are within 0.16 % of those at
+# 6.25e-6 s read at the same instants, 0.66 % without sub-steps
+# (benchmarks/flange_table_convergence.py --dt-study). A tread contact stays below SUBSTEP_ANGLE (S1002 on a 1:40 CHN60: < 0.16 rad),
 # so runs that never reach the throat take whole steps.
 SUBSTEP_ANGLE = 0.25  # rad
 SUBSTEP_DT = 1.25e-5  # s
