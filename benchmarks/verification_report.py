@@ -350,7 +350,7 @@ def flange_contact(sim, tables) -> list[Check]:
     vehicle, params = sim.vehicle, load_set("seed-paper-slab-track")
     coarse, fine = (flange_step_run(vehicle, params, tables, dt=dt, sample_dt=5e-5)
                     for dt in (5e-5, 6.25e-6))
-    dev = max(np.abs(coarse.P / fine.P - 1).max(), np.abs(coarse.Y / fine.Y - 1).max())
+    dt_dev = max(np.abs(coarse.P / fine.P - 1).max(), np.abs(coarse.Y / fine.Y - 1).max())
     return [
         Check("Flange contact at full creep saturation", "Y/Q of a wheel on its flange (contact "
               f"angle {climb.angle:.3f} rad) rolling at +-50 mrad yaw, kernel and NumPy "
@@ -365,8 +365,8 @@ def flange_contact(sim, tables) -> list[Check]:
         Check("Flange impact against the time step", "peak P and Y of the leading wheelset "
               "thrown onto its flange by a 10 mm alignment step at 300 km/h, default dt "
               "5e-5 s (sub-stepped on the flange) against 6.25e-6 s, both read every 5e-5 s "
-              f"(max rel. dev.; P {fine.P.max():.1f} kN)", "the finest step", f"{dev:.1e}",
-              "5e-3", dev < 5e-3, "pytest -m slow tests/integration/test_flange_contact.py; "
+              f"(max rel. dev.; P {fine.P.max():.1f} kN)", "the finest step", f"{dt_dev:.1e}",
+              "5e-3", dt_dev < 5e-3, "pytest -m slow tests/integration/test_flange_contact.py; "
               "python benchmarks/flange_table_convergence.py --dt-study"),
     ]
 

@@ -395,8 +395,9 @@ def _point(X, V, s, k, side, dofs, zr, yr, vzr, vyr, pr, vpr, comp, gt, zi, yi, 
 # at 15 mrad, closes within one step: P rose by 140 kN in < 6 us in the flange-step benchmark),
 # and sub-stepped there the flange-step peaks at dt = 5e-5 s are within 0.16 % of those at
 # 6.25e-6 s read at the same instants, 0.66 % without sub-steps
-# (benchmarks/flange_table_convergence.py --dt-study). A tread contact stays below SUBSTEP_ANGLE (S1002 on a 1:40 CHN60: < 0.16 rad),
-# so runs that never reach the throat take whole steps.
+# (benchmarks/flange_table_convergence.py --dt-study). A tread contact stays below
+# SUBSTEP_ANGLE (S1002 on a 1:40 CHN60: < 0.16 rad), so runs that never reach the throat take
+# whole steps.
 SUBSTEP_ANGLE = 0.25  # rad
 SUBSTEP_DT = 1.25e-5  # s
 SUBSTEP_HOLD = 2  # whole steps sub-stepped on after the contact that asked for sub-steps
