@@ -102,3 +102,21 @@ def test_a_start_that_stalled_the_vertical_tangent_converges():
     sim.system.partition({k: float(v.flat[0]) for k, v in lg.items() if np.all(v == v.flat[0])})
     sim.static_state(sim.window_stations(lg, 0), sim.x_start, 0.0)
     assert max(sim.last_static_residuals) < 1e-8
+
+
+def test_a_start_beside_the_near_conformal_jump_converges(monkeypatch):
+    """The default line with run.seed = 19 starts with wheelset 4's left wheel 10 um from the
+    table node where the near-conformal jump of S1002 on a 1:40 rail begins (its contact point
+    moves 10.7 mm over the next 0.25 mm): the tangent on the near side sent Newton past the
+    node into no descent at 7.2e-3 of the weight. Taken again with the tangent where the step
+    lands, it reaches 1e-8 of the weight, at both tangents' difference steps that once
+    stalled."""
+    from vtcd.pipeline import build
+
+    sim = build(None, ["line.length=2", "run.seed=19"]).simulation
+    lg = sim.line_stations(None, 1)
+    sim.system.partition({k: float(v.flat[0]) for k, v in lg.items() if np.all(v == v.flat[0])})
+    for h in (1e-7, 1e-5):
+        monkeypatch.setattr(simulation_module, "CONTACT_DIFFERENCE_STEP", h)
+        sim.static_state(sim.window_stations(lg, 0), sim.x_start, 0.0)
+        assert max(sim.last_static_residuals) < 1e-8, h
