@@ -211,14 +211,15 @@ def periodic_sub(per, X, F):
     lanes = lptr.size > 1  # the per-sample rows, their values per lane (LaneStencil)
     for r in range(B):
         lo, hi, m = ptr[r], ptr[r + 1], 0
+        row_lanes = lanes and lptr[r + 1] > lptr[r]  # rows without them: no second pass
         while m + CHUNK <= W:
             row_sum_32(val, xoff, lo, hi, x, m, f, r * W + m)
-            if lanes:
+            if row_lanes:
                 row_sum_lanes_32(lval, W, lxoff, lptr[r], lptr[r + 1], x, m, f, r * W + m)
             m += CHUNK
         while m < W:
             row_sum_8(val, xoff, lo, hi, x, m, f, r * W + m)
-            if lanes:
+            if row_lanes:
                 row_sum_lanes_8(lval, W, lxoff, lptr[r], lptr[r + 1], x, m, f, r * W + m)
             m += LANES
     if S == 1:
