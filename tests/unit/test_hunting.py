@@ -34,6 +34,16 @@ def test_scan_inputs_are_checked():
     assert RunSettings(speed=200.0, max_speed=300.0).speed == 200.0
     bad = CliRunner().invoke(vehicle_cli, ["hunting", "--offsets", "6"])
     assert bad.exit_code == 2 and "--offsets" in bad.output
+    with pytest.raises(VtcdError, match=r"offsets \(0.5, 9.5\) mm"):
+        ScanSettings(speeds=(80.0,), offsets=(0.5e-3, 9.5e-3))
+
+
+def test_the_largest_offset_given_in_mm_is_accepted():
+    """9 mm, the documented limit, read from the command line as 9 / 1000 m."""
+    from vtcd.cli.vehicle import _numbers
+
+    offsets = tuple(_numbers("0.5,9", "--offsets", 1000))
+    assert ScanSettings(speeds=(80.0,), offsets=offsets).offsets[1] == 0.009
 
 
 @pytest.mark.slow

@@ -168,9 +168,11 @@ def _print_rows(rows, as_json):
                    f"{r['critical_speed'] * 3.6:7.0f} {r['frequency_hz']:7.2f}")
 
 
-def _numbers(text: str, what: str, scale: float = 1.0):
+def _numbers(text: str, what: str, per_unit: int = 1):
+    """Positive numbers separated by commas, each divided by ``per_unit`` (1000 for mm to m:
+    a division, so that 9 mm is 0.009 m exactly as written)."""
     try:
-        vals = [float(v) * scale for v in text.split(",") if v.strip()]
+        vals = [float(v) / per_unit for v in text.split(",") if v.strip()]
     except ValueError:
         vals = []
     if not vals or min(vals) <= 0:
@@ -213,7 +215,7 @@ def hunting(config, assignments, speeds, offsets, length, output, plot, overwrit
     from vtcd.vehicle.hunting import ScanSettings, hunting_figure, hunting_scan
     from vtcd.vehicle.stability import critical_speed, critical_speed_by_amplitude
 
-    small_large = _numbers(offsets, "--offsets", 1e-3)
+    small_large = _numbers(offsets, "--offsets", 1000)
     if len(small_large) != 2:
         raise click.BadParameter(f"{offsets!r}; give two offsets in mm, e.g. 0.5,6",
                                  param_hint="--offsets")

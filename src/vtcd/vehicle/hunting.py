@@ -29,6 +29,9 @@ HUNTING_AMPLITUDE = 0.5e-3   # m: a wheelset still moving this much at the end i
 DECAY_RATIO = 0.8            # and its last-eighth amplitude keeps this share of the one before
 
 
+MAX_OFFSET = 0.009  # m: the largest initial lateral offset (the flange is reached near 6.5 mm)
+
+
 @dataclass(frozen=True)
 class ScanSettings:
     speeds: tuple[float, ...]                 # m/s
@@ -41,8 +44,10 @@ class ScanSettings:
     def __post_init__(self):
         if not self.speeds or min(self.speeds) <= 0 or max(self.speeds) > 300.0:
             raise VtcdError(f"speeds {list(self.speeds)} m/s must be in (0, 300] m/s")
-        if not 0 < self.offsets[0] < self.offsets[1] <= 0.009:
-            raise VtcdError(f"offsets {self.offsets} m: give small < large in (0, 9 mm]")
+        if not 0 < self.offsets[0] < self.offsets[1] <= MAX_OFFSET * (1 + 1e-12):
+            shown = ", ".join(f"{o * 1e3:g}" for o in self.offsets)
+            raise VtcdError(f"offsets ({shown}) mm: give small < large in (0, "
+                            f"{MAX_OFFSET * 1e3:g} mm]")
         if not 20.0 <= self.length <= 5000.0:
             raise VtcdError(f"length = {self.length:g} m must be in [20, 5000] m")
 
