@@ -68,7 +68,7 @@ def load_tables(config: str | None, vehicle):
 
 def _amplitudes(text: str):
     try:
-        vals = [float(v) * 1e-3 for v in text.split(",") if v.strip()]
+        vals = [float(v) / 1000 for v in text.split(",") if v.strip()]
     except ValueError:
         vals = []
     if not vals or min(vals) <= 0:
@@ -133,7 +133,7 @@ def stability(config, assignments, amplitude, conicity, f11, f22, dashpot, by_am
 
             critical_speed_figure(rows, plot)
         return
-    contacts = vehicle_contacts(veh, tables, amplitude * 1e-3)
+    contacts = vehicle_contacts(veh, tables, amplitude / 1000)
     if conicity is not None:
         c = contacts[0]
         contacts = conical_contact(conicity, f11 or c.f11, f22 or c.f22, c.rolling_radius,
