@@ -188,7 +188,8 @@ def _contact_tables(cfg: RunConfig, vehicle, track):
     c = cfg.contact
     material = ContactMaterial(c.shear_modulus, c.poisson_ratio, c.friction)
     return build_tables(_profile_name(cfg, c.wheel), _profile_name(cfg, c.rail),
-                        vehicle.rolling_radius, material, gauge=track["track.gauge"])
+                        vehicle.rolling_radius, material, gauge=track["track.gauge"],
+                        step=c.table_step)
 
 
 def _profile_name(cfg: RunConfig, name: str) -> str:

@@ -169,3 +169,19 @@ def test_estimation_adapter_builds_through_the_pipeline():
     assert fw.prior_table("cam.stiffness_z") == {}
     np.testing.assert_array_equal(fw.pad_x, fw.prepared.line_pad_x)
     assert fw.truth_fields()["pad.stiffness_z"].shape == (1, fw.pad_x.size)
+
+
+@pytest.mark.slow
+def test_the_contact_table_step_is_a_setting_that_converges():
+    """contact.table_step: the equivalent conicity at 1 mm (EN 15302, from the tables) on a
+    0.05 mm table lies closer to the 0.025 mm table's than the default 0.25 mm table does
+    (measured 0.2851, 0.2749, 0.2717: the near-conformal jump is spread over one step)."""
+    from vtcd.vehicle.linear_contact import linear_contact
+
+    def conicity(step):
+        tables = vtcd.build(set=["line.length=2", f"contact.table_step={step}"]).simulation.tables
+        assert tables.dd == pytest.approx(step)
+        return linear_contact(tables, 1.47e5, 1e-3).conicity
+
+    default, finer, finest = conicity(2.5e-4), conicity(5e-5), conicity(2.5e-5)
+    assert abs(finer - finest) < 0.5 * abs(default - finest)

@@ -64,6 +64,7 @@ def test_misspelt_and_misplaced_keys_are_refused(tmp_path, text, match):
     ("record.probes=[600.0]", r"probes = 600 m lies off the recorded line"),
     ('record.probes=["a"]', r"\[record\] probes\[0\] = 'a'"),
     ("contact.friction=0", r"\[contact\] friction = 0 is not valid; give a number in \(0, 1\]"),
+    ("contact.table_step=0.01", r"\[contact\] table_step = 0.01 is not valid"),
     ("irregularity.spectrum=pink", r"\[irregularity\] spectrum = 'pink'"),
     ("irregularity.wavelength_min=200", "must be below wavelength_max"),
     ("random.pad.stiffness_z.cv=fast", r'\[random."pad.stiffness_z"\] cv = \'fast\''),

@@ -148,6 +148,10 @@ class ContactConfig:
                                   doc="steel shear modulus (vtcd.params.materials)")
     poisson_ratio: float = number(STEEL_POISSON_RATIO, "1", 0.0, 0.5,
                                   doc="steel Poisson's ratio (vtcd.params.materials)")
+    table_step: float = number(2.5e-4, "m", 1e-5, 1e-3,
+                               doc="contact table's node spacing in the lateral position (refined "
+                                   "to 1e-6 m around the flange's jumps; the near-conformal "
+                                   "jump stays spread over one step)")
 
 
 @dataclass(frozen=True)

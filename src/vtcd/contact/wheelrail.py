@@ -192,7 +192,7 @@ def build_tables(wheel="s1002", rail="chn60", nominal_radius=0.43, material=Cont
     if refine_to is not None:
         table = _refined(table, tabulate, refine_to)
     data = _table_data(table, material, wheel, rail, nominal_radius)
-    return WheelRailTables(float(data[0, F["D"], 0]), float(step), data, material,
+    return WheelRailTables(float(data[0, F["D"], 0]), 2 * half_range / (n - 1), data, material,
                            nominal_radius, (str(wheel), str(rail)))
 
 
