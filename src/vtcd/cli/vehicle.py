@@ -66,14 +66,17 @@ def load_tables(config: str | None, vehicle):
     return _contact_tables(cfg, vehicle, cfg.track_parameters())
 
 
-def _amplitudes(text: str):
+def _numbers(text: str, what: str, per_unit: int = 1):
+    """Positive numbers separated by commas, each divided by ``per_unit`` (1000 for mm to m:
+    a division, so that 9 mm is 0.009 m exactly as written)."""
     try:
-        vals = [float(v) / 1000 for v in text.split(",") if v.strip()]
+        vals = [float(v) / per_unit for v in text.split(",") if v.strip()]
     except ValueError:
         vals = []
     if not vals or min(vals) <= 0:
-        raise click.BadParameter(f"{text!r}; give positive amplitudes in mm, e.g. 0.5,1,2,3,4",
-                                 param_hint="--by-amplitude")
+        unit = " in mm" if per_unit == 1000 else ""
+        raise click.BadParameter(f"{text!r}; give positive numbers{unit} separated by commas",
+                                 param_hint=what)
     return vals
 
 
@@ -125,8 +128,9 @@ def stability(config, assignments, amplitude, conicity, f11, f22, dashpot, by_am
     veh = build_vehicle(load_vehicle_params(config, assignments))
     tables = load_tables(config, veh)
     if by_amplitude is not None:
-        rows = critical_speed_by_amplitude(veh, _amplitudes(by_amplitude), tables,
-                                           maxwell=not dashpot, v_max=v_max)
+        amplitudes = _numbers(by_amplitude, "--by-amplitude", 1000)
+        rows = critical_speed_by_amplitude(veh, amplitudes, tables, maxwell=not dashpot,
+                                           v_max=v_max)
         _print_rows(rows, as_json)
         if plot is not None:
             from vtcd.plotting.stability import critical_speed_figure
@@ -168,17 +172,6 @@ def _print_rows(rows, as_json):
                    f"{r['critical_speed'] * 3.6:7.0f} {r['frequency_hz']:7.2f}")
 
 
-def _numbers(text: str, what: str, per_unit: int = 1):
-    """Positive numbers separated by commas, each divided by ``per_unit`` (1000 for mm to m:
-    a division, so that 9 mm is 0.009 m exactly as written)."""
-    try:
-        vals = [float(v) / per_unit for v in text.split(",") if v.strip()]
-    except ValueError:
-        vals = []
-    if not vals or min(vals) <= 0:
-        raise click.BadParameter(f"{text!r}; give positive numbers separated by commas",
-                                 param_hint=what)
-    return vals
 
 
 @group.command()
