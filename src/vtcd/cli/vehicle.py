@@ -172,8 +172,6 @@ def _print_rows(rows, as_json):
                    f"{r['critical_speed'] * 3.6:7.0f} {r['frequency_hz']:7.2f}")
 
 
-
-
 @group.command()
 @_config
 @set_option

@@ -99,7 +99,6 @@ WINDOW_SHIFT_TOL = 1e-9
 COMPILED_PROBES = True
 
 
-
 def _backtrack(x, dx, norm, residual, K, free):
     """The Newton step x - s dx with the largest s = 2^-k (k < 20) that lowers the residual's
     norm below ``norm`` (else the last tried): (x, R, out, gain in the norm)."""
@@ -112,6 +111,7 @@ def _backtrack(x, dx, norm, residual, K, free):
             break
         step *= 0.5
     return trial, R_t, out_t, np.linalg.norm(R_t[free]) / norm
+
 
 class Simulation:
     """The coupled model of one vehicle on one line, ready to run batches of samples."""
