@@ -17,16 +17,13 @@ import time
 
 from vtcd.contact.wheelrail import build_tables
 from vtcd.coupled.step_study import step_convergence
-from vtcd.coupled.system import RailIrregularity
 from vtcd.irregularity import synthesize
 from vtcd.params import load_set
 from vtcd.vehicle import build_vehicle
 
 
-def tbt3352(length: float) -> RailIrregularity:
-    irr = synthesize("tbt3352", length=length, dx=0.1, seed=3)
-    z, y = irr.rails()
-    return RailIrregularity(irr.x0, irr.dx, z, y)
+def tbt3352(length: float):
+    return synthesize("tbt3352", length=length, dx=0.1, seed=3).on_rails()
 
 
 def main():

@@ -347,8 +347,7 @@ def flange_contact(sim, tables) -> list[Check]:
     dev = max(abs(r.y_over_q / r.nadal - 1) for r in rows)
     climb = next(r for r in rows if r.case.startswith("up"))
     err, exact = flank_angle_error(tables)
-    vehicle, params = sim.vehicle, load_set("seed-paper-slab-track")
-    coarse, fine = (flange_step_run(vehicle, params, tables, dt=dt, sample_dt=5e-5)
+    coarse, fine = (flange_step_run(sim.vehicle, sim.params, tables, dt=dt, sample_dt=5e-5)
                     for dt in (5e-5, 6.25e-6))
     dt_dev = max(np.abs(coarse.P / fine.P - 1).max(), np.abs(coarse.Y / fine.Y - 1).max())
     return [
@@ -373,12 +372,10 @@ def flange_contact(sim, tables) -> list[Check]:
 
 def time_step(vehicle, params) -> list[Check]:
     from vtcd.coupled.step_study import oscillator_orders, step_convergence
-    from vtcd.coupled.system import RailIrregularity
     from vtcd.irregularity import synthesize
 
     osc = np.array(oscillator_orders())
-    irr = synthesize("tbt3352", length=150.0, dx=0.1, seed=3)
-    irr = RailIrregularity(irr.x0, irr.dx, *irr.rails())
+    irr = synthesize("tbt3352", length=150.0, dx=0.1, seed=3).on_rails()
     tables = build_tables()
     hist = step_convergence(vehicle, tables, params, irr)
     fine = hist.order_below(6.25e-6)

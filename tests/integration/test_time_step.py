@@ -34,11 +34,9 @@ def test_coupled_force_history_is_second_order_in_the_time_step():
 
 @pytest.mark.slow
 def test_coupled_force_history_is_second_order_on_irregular_track():
-    from vtcd.coupled.system import RailIrregularity
     from vtcd.irregularity import synthesize
 
-    irr = synthesize("tbt3352", length=150.0, dx=0.1, seed=3)
-    study = _study(RailIrregularity(irr.x0, irr.dx, *irr.rails()))
+    study = _study(synthesize("tbt3352", length=150.0, dx=0.1, seed=3).on_rails())
     assert np.all(np.abs(np.array(study.orders) - 2.0) < 0.1), study.orders
 
 

@@ -64,7 +64,7 @@ def _row_sum_codegen(n_vectors, per_lane):
         fma = _vector_fma(builder, vec)
         zero = ir.Constant(vec, [0.0] * _WIDTH)
 
-        def entry(q, sums, block):  # one entry: its value(s), n_vectors loads and FMAs
+        def entry(q, sums):  # one entry: its value(s), n_vectors loads and FMAs
             if per_lane:
                 row = builder.add(builder.mul(q, vstride), xbase)
             else:
@@ -101,8 +101,8 @@ def _row_sum_codegen(n_vectors, per_lane):
         builder.cbranch(builder.icmp_signed("<", builder.add(q, one), hi), body, last)
 
         builder.position_at_end(body)
-        new_even = entry(q, even, body)
-        new_odd = entry(builder.add(q, one), odd, body)
+        new_even = entry(q, even)
+        new_odd = entry(builder.add(q, one), odd)
         for phi, value in zip(even + odd, new_even + new_odd):
             phi.add_incoming(value, body)
         q.add_incoming(builder.add(q, ir.Constant(_I64, 2)), body)
@@ -111,7 +111,7 @@ def _row_sum_codegen(n_vectors, per_lane):
         builder.position_at_end(last)  # an odd count: the last entry
         builder.cbranch(builder.icmp_signed("<", q, hi), tail, done)
         builder.position_at_end(tail)
-        new_last = entry(q, even, tail)
+        new_last = entry(q, even)
         builder.branch(done)
 
         builder.position_at_end(done)

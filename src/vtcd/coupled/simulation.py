@@ -291,7 +291,8 @@ class Simulation:
                 # at 7.2e-3 of the weight and now reaches 1e-8)
                 landed = x.copy()
                 landed[free] -= dx
-                dx = spl.spsolve(tangent(landed, residual(landed, K)[1]), R[free])
+                out_l = residual(landed, K)[1] if STATIC_TANGENT == "hertz" else None
+                dx = spl.spsolve(tangent(landed, out_l), R[free])
                 trial, R_t, out_t, gain = _backtrack(x, dx, norm, residual, K, free)
             # no descent left, or only linear convergence after SLOW_AFTER steps: the
             # tangent leaves out the creep forces and the table's kinks (the contact point
